@@ -1,0 +1,38 @@
+"""Taichi start-up: pick the backend once per process."""
+import contextlib
+import io
+import sys
+
+import taichi as ti
+
+ARCHES = ("auto", "cpu", "gpu", "cuda", "vulkan")
+
+
+class BackendUnavailable(RuntimeError):
+    pass
+
+
+def init(arch="auto", log=sys.stderr, **kw):
+    """'auto' takes CUDA where a device answers, else the CPU (Vulkan on a software driver
+    would be slower than the CPU backend). An explicit choice that cannot start is an error."""
+    want = {"cpu": [ti.cpu], "gpu": [ti.gpu], "cuda": [ti.cuda], "vulkan": [ti.vulkan],
+            "auto": [ti.cuda, ti.cpu] if _has_cuda_driver() else [ti.cpu]}[arch]
+    for a in want:
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):
+                ti.init(arch=a, enable_fallback=False, log_level=ti.WARN, **kw)
+            name = ti.lang.impl.current_cfg().arch.name
+            print(f"taichi: arch={name}", file=log)
+            return name
+        except Exception:   # noqa: BLE001 - taichi raises several kinds when a device is missing
+            continue
+    raise BackendUnavailable(f"--arch {arch}: that backend is not available on this machine")
+
+
+def _has_cuda_driver():
+    import ctypes
+    try:
+        ctypes.CDLL("libcuda.so.1")
+        return True
+    except OSError:
+        return False

@@ -1,0 +1,212 @@
+"""Scene description: a frozen dataclass that the simulation is built from.
+
+A scene says only what it needs (pins, colliders, wind, tearing); the simulation compiles
+only those features (ti.static), so what a scene leaves out costs nothing.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+INTEGRATORS = ("explicit_euler", "symplectic_euler")
+DRAG_MODELS = ("quadratic", "linear")
+
+
+class SceneError(ValueError):
+    """A scene or a --set value that cannot be used; the message is one line for the user."""
+
+
+@dataclass(frozen=True)
+class Sphere:
+    center: tuple = (0.0, 0.0, 0.0)
+    radius: float = 0.3
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned box from corner `lo` to corner `hi` (m)."""
+    lo: tuple = (-0.5, -0.5, -0.5)
+    hi: tuple = (0.5, 0.5, 0.5)
+
+
+@dataclass(frozen=True)
+class Drag:
+    """A scripted drag: at time `start` grab the particle nearest grid coordinate `grab`
+    (u, v in [0, 1]), move it by `offset` (m) at constant speed until `end`, then release
+    (or hold, with release=False)."""
+    grab: tuple = (0.5, 0.5)
+    start: float = 0.0
+    end: float = 1.0
+    offset: tuple = (0.0, 0.0, 0.0)
+    release: bool = True
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    summary: str
+    # material and resolution
+    n: int = 32                 # particles along each side
+    size: float = 1.0           # side length (m)
+    mass: float = 1.0           # total mass (kg), spread evenly over the particles
+    ks: float = 1e3             # structural stiffness on strain (N): k = ks / L for rest length L
+    ks_shear: float = 1e2       # shear stiffness on strain (N)
+    ks_bend: float = 1e1        # bend stiffness on strain (N); 0 drops the bend springs
+    kd: float = 0.05            # damper of every spring (N s/m), seed eq. 4
+    drag: float = 0.1           # air drag per unit mass: linear 1/s, quadratic 1/m
+    drag_model: str = "quadratic"
+    gravity: float = 9.81       # m/s^2, along -y
+    wind: tuple = (0.0, 0.0, 0.0)   # wind velocity (m/s)
+    wind_coeff: float = 1.0     # wc of seed eq. 3 (kg/(m^2 s)): force per area per m/s along n
+    # time stepping
+    integrator: str = "symplectic_euler"
+    dt: float = 1.0 / 60 / 32   # substep length (s)
+    substeps: int = 32          # substeps per frame
+    strain_limit: float = 0.1   # Provot's critical deformation rate; 0 switches it off
+    strain_iters: int = 4
+    tear_strain: float = 0.0    # strain at which a spring breaks; 0 switches tearing off
+    # placement: grid point (i, j) sits at origin + i*h*axis_u + j*h*axis_v, h = size/(n-1)
+    origin: tuple = (-0.5, 1.0, 0.0)
+    axis_u: tuple = (1.0, 0.0, 0.0)
+    axis_v: tuple = (0.0, -1.0, 0.0)
+    jitter: float = 0.0         # random offset (m) of the whole cloth in the u-v plane (seeded)
+    pins: tuple = ()            # (u, v) grid coordinates in [0, 1]; the nearest particle is pinned
+    pinned_edges: tuple = ()    # any of "u0", "u1", "v0", "v1": every particle with u (or v) = 0 or 1
+    # collisions (Mueller et al. 2007): ground height or None, spheres, boxes
+    ground: float | None = None
+    spheres: tuple = ()
+    boxes: tuple = ()
+    friction: float = 0.3
+    thickness: float = 0.002    # collision margin (m)
+    # look and script
+    camera: tuple = ((0.0, 0.6, 2.6), (0.0, 0.5, 0.0))   # position, look-at
+    drags: tuple = ()
+    fps: int = 60
+
+    @property
+    def frame_time(self) -> float:
+        return 1.0 / self.fps
+
+    @property
+    def spacing(self) -> float:
+        return self.size / (self.n - 1)
+
+    def validate(self) -> "Scene":
+        for key, spec in PARAMS.items():
+            spec.check(key, getattr(self, key))
+        if self.integrator not in INTEGRATORS:
+            raise SceneError(f"integrator: '{self.integrator}' is not one of {', '.join(INTEGRATORS)}")
+        for u, v in self.pins:
+            if not (0 <= u <= 1 and 0 <= v <= 1):
+                raise SceneError(f"scene {self.name}: pin ({u}, {v}) lies outside the cloth [0, 1]^2")
+        for e in self.pinned_edges:
+            if e not in ("u0", "u1", "v0", "v1"):
+                raise SceneError(f"scene {self.name}: pinned edge '{e}' is not u0, u1, v0 or v1")
+        for s in self.spheres:
+            if s.radius <= 0:
+                raise SceneError(f"scene {self.name}: sphere radius must be positive")
+        for b in self.boxes:
+            if any(h <= l for l, h in zip(b.lo, b.hi)):
+                raise SceneError(f"scene {self.name}: box hi must exceed lo on every axis")
+        return self
+
+    def with_overrides(self, pairs) -> "Scene":
+        """Apply KEY=VALUE strings (from --set); raises SceneError with a one-line message."""
+        changes = {}
+        for pair in pairs:
+            if "=" not in pair:
+                raise SceneError(f"--set expects KEY=VALUE, got '{pair}'")
+            key, text = (s.strip() for s in pair.split("=", 1))
+            if key not in PARAMS:
+                raise SceneError(f"--set: unknown parameter '{key}'; known: {', '.join(PARAMS)}")
+            changes[key] = PARAMS[key].parse(key, text, getattr(self, key))
+        # A frame lasts 1/fps: setting only dt or only substeps derives the other.
+        frame = 1.0 / changes.get("fps", self.fps)
+        if "dt" in changes and "substeps" not in changes:
+            changes["substeps"] = max(1, round(frame / changes["dt"]))
+        elif "substeps" in changes and "dt" not in changes:
+            changes["dt"] = frame / changes["substeps"]
+        elif "fps" in changes and "dt" not in changes:
+            changes["substeps"] = max(1, round(frame / self.dt))
+        return dataclasses.replace(self, **changes).validate()
+
+
+@dataclass(frozen=True)
+class Param:
+    kind: type
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple = ()
+    help: str = ""
+    lo_open: bool = False       # lo itself not allowed
+
+    def describe(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        lo = "(" if self.lo_open else "["
+        return f"{self.kind.__name__} in {lo}{self.lo:g}, {self.hi:g}]"
+
+    def check(self, key, value):
+        if self.choices:
+            if value not in self.choices:
+                raise SceneError(f"{key}: '{value}' is not {self.describe()}")
+            return
+        vals = value if isinstance(value, tuple) else (value,)
+        for x in vals:
+            if not math.isfinite(x) or x < self.lo or x > self.hi or (self.lo_open and x == self.lo):
+                raise SceneError(f"{key}={value}: out of range, expected {self.describe()}")
+
+    def parse(self, key, text, current):
+        if self.choices:
+            value = text
+        elif key == "wind":
+            value = parse_wind(text, current)
+        else:
+            try:
+                value = self.kind(float(text)) if self.kind is float else int(text)
+            except ValueError:
+                raise SceneError(f"{key}={text}: not a number, expected {self.describe()}") from None
+        self.check(key, value)
+        return value
+
+
+def parse_wind(text, current):
+    """'5' keeps the scene's wind direction (or +x) at 5 m/s; 'x,y,z' gives the velocity."""
+    try:
+        parts = [float(p) for p in text.split(",")]
+    except ValueError:
+        raise SceneError(f"wind={text}: expected a speed or x,y,z in m/s") from None
+    if len(parts) == 3:
+        return tuple(parts)
+    if len(parts) != 1:
+        raise SceneError(f"wind={text}: expected a speed or x,y,z in m/s")
+    norm = math.sqrt(sum(c * c for c in current))
+    d = tuple(c / norm for c in current) if norm > 0 else (1.0, 0.0, 0.0)
+    return tuple(parts[0] * c for c in d)
+
+
+PARAMS = {
+    "n": Param(int, 2, 2048, help="particles along each side"),
+    "size": Param(float, 0, 100, lo_open=True, help="side length (m)"),
+    "mass": Param(float, 0, 1e9, lo_open=True, help="total mass (kg)"),
+    "ks": Param(float, 0, 1e12, help="structural stiffness on strain (N); k = ks/L"),
+    "ks_shear": Param(float, 0, 1e12, help="shear stiffness on strain (N)"),
+    "ks_bend": Param(float, 0, 1e12, help="bend stiffness on strain (N); 0 drops bend springs"),
+    "kd": Param(float, 0, 1e9, help="spring damper (N s/m)"),
+    "drag": Param(float, 0, 1e4, help="air drag per unit mass"),
+    "drag_model": Param(str, choices=DRAG_MODELS, help="quadratic (seed eq. 3) or linear"),
+    "gravity": Param(float, -1e4, 1e4, help="gravity (m/s^2) along -y"),
+    "wind": Param(float, -1e4, 1e4, help="wind speed or x,y,z (m/s)"),
+    "wind_coeff": Param(float, 0, 1e6, help="wind constant wc (kg/(m^2 s))"),
+    "integrator": Param(str, choices=INTEGRATORS, help="time integrator"),
+    "dt": Param(float, 0, 1, lo_open=True, help="substep length (s)"),
+    "substeps": Param(int, 1, 100000, help="substeps per frame"),
+    "strain_limit": Param(float, 0, 10, help="Provot's limit on stretch, 0.1 = 10 %; 0 = off"),
+    "strain_iters": Param(int, 0, 1000, help="strain-limiting sweeps per substep"),
+    "tear_strain": Param(float, 0, 100, help="strain at which a spring breaks; 0 = off"),
+    "friction": Param(float, 0, 10, help="Coulomb friction against colliders"),
+    "thickness": Param(float, 0, 1, help="collision margin (m)"),
+    "jitter": Param(float, 0, 100, help="random offset of the cloth at start (m)"),
+    "fps": Param(int, 1, 1000, help="frames per simulated second"),
+}

@@ -1,0 +1,490 @@
+"""The cloth: Taichi fields for a mass-spring particle grid and one kernel per physical step.
+
+A substep reads like the algorithm: compute_normals (only with wind), accumulate_forces,
+integrate, limit_strain and correct_velocities (only with Provot limiting), collide (only with
+colliders). Features a scene does not use are compiled out with ti.static.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from . import grid as grid_mod
+from .physics import (drag_force, project_box, project_sphere, spring_force,
+                      strain_correction, wind_force)
+
+EXPLICIT, SYMPLECTIC = 0, 1
+INTEGRATOR_IDS = {"explicit_euler": EXPLICIT, "symplectic_euler": SYMPLECTIC}
+NO_PARTICLE = -1
+
+# On the CPU backend each parallel loop costs a thread-pool round trip (about 0.1 ms measured
+# on the 2-core CI machine), more than a light loop over thousands of particles takes serially.
+# Loops run serially below these sizes; on a GPU they always run in parallel.
+PARALLEL_MIN_HEAVY = 2048      # loops that gather over springs (per-element work ~ 12 springs)
+PARALLEL_MIN_LIGHT = 65536     # loops with a few flops per element
+
+
+class Unstable(RuntimeError):
+    """The state became non-finite; carries the frame and the first bad particle."""
+
+    def __init__(self, frame, particle, scene):
+        self.frame, self.particle = frame, particle
+        hint = ("use symplectic_euler or a smaller dt" if scene.integrator == "explicit_euler"
+                else "lower dt or the stiffness (ks), or raise substeps")
+        super().__init__(
+            f"unstable: non-finite state at frame {frame} (particle {particle}) with "
+            f"integrator={scene.integrator} dt={scene.dt:g} substeps={scene.substeps}; {hint}")
+
+
+@dataclass(frozen=True)
+class Features:
+    """What a scene uses; each one off is compiled out of the kernels."""
+    wind: bool
+    drag: bool
+    quadratic_drag: bool
+    strain_limit: bool
+    ground: bool
+    spheres: int
+    boxes: int
+
+    @classmethod
+    def of(cls, scene):
+        return cls(wind=any(c != 0 for c in scene.wind) and scene.wind_coeff > 0,
+                   drag=scene.drag > 0, quadratic_drag=scene.drag_model == "quadratic",
+                   strain_limit=scene.strain_limit > 0 and scene.strain_iters > 0,
+                   ground=scene.ground is not None, spheres=len(scene.spheres),
+                   boxes=len(scene.boxes))
+
+
+@ti.data_oriented
+class Cloth:
+    """A cloth built from a scene (or any Topology). API: step(), grab/drag/release,
+    stats(), read-only numpy views (positions(), velocities()), render fields."""
+
+    def __init__(self, scene, topology=None, real=ti.f32, seed=0):
+        self.scene = scene
+        self.real = real
+        top = topology if topology is not None else grid_mod.grid(scene, np.random.default_rng(seed))
+        self.top = top
+        self.features = Features.of(scene)
+        P, S, T = len(top.rest), len(top.springs), len(top.triangles)
+        self.capacity, self.spring_count, self.triangle_count = P, S, T
+        vec3 = ti.types.vector(3, real)
+
+        # State that changes every step (SoA): positions (m), velocities (m/s), forces (N).
+        self.x = ti.Vector.field(3, real, P)
+        self.v = ti.Vector.field(3, real, P)
+        self.f = ti.Vector.field(3, real, P)
+        self.x_pre = ti.Vector.field(3, real, P) if self.features.strain_limit else None
+        self.w = ti.field(real, P)            # inverse mass (1/kg); 0 = pinned or grabbed
+        self.m = ti.field(real, P)            # mass (kg)
+        self.live_particles = ti.field(ti.i32, ())
+
+        # Springs: ends, rest length (m), family; `alive` lets tearing cut them.
+        self.spring_a = ti.field(ti.i32, S)
+        self.spring_b = ti.field(ti.i32, S)
+        self.spring_L = ti.field(real, S)
+        self.spring_family = ti.field(ti.i32, S)
+        self.spring_alive = ti.field(ti.i32, S)
+        ncol = max(1, len(top.colours))
+        self.colour_begin = ti.field(ti.i32, ncol)
+        self.colour_end = ti.field(ti.i32, ncol)
+        self.colour_count = len(top.colours)
+
+        # Per-particle adjacency, for gathers without float atomics (deterministic).
+        deg = np.bincount(top.springs.ravel(), minlength=P) if S else np.zeros(P, int)
+        self.max_springs = max(1, int(deg.max()) if P else 1)
+        self.adj = ti.field(ti.i32, (P, self.max_springs))      # 2*spring + end, -1 empty
+        tdeg = np.bincount(top.triangles.ravel(), minlength=P) if T else np.zeros(P, int)
+        self.max_tris = max(1, int(tdeg.max()) if T else 1)
+        self.vt = ti.field(ti.i32, (P, self.max_tris))           # incident triangles, -1 empty
+        self.tri = ti.field(ti.i32, max(1, 3 * T))               # flat, as GGUI wants indices
+        self.normal = ti.Vector.field(3, real, P)                # area-weighted normal / 3
+
+        # Values the panel changes live: 0-D fields, never compile-time constants.
+        self.k_family = ti.Vector.field(3, real, ())   # ks, ks_shear, ks_bend (N per strain)
+        self.kd = ti.field(real, ())
+        self.drag = ti.field(real, ())
+        self.gravity = ti.Vector.field(3, real, ())
+        self.wind = ti.Vector.field(3, real, ())
+        self.wind_coeff = ti.field(real, ())
+        self.dt = ti.field(real, ())
+        self.integrator = ti.field(ti.i32, ())
+        self.strain_limit = ti.field(real, ())
+        self.friction = ti.field(real, ())
+        self.grabbed = ti.field(ti.i32, ())
+        self.grab_goal = ti.Vector.field(3, real, ())
+        self.bad = ti.field(ti.i32, ())
+
+        f = self.features
+        self.sphere_c = ti.Vector.field(3, real, max(1, f.spheres))
+        self.sphere_r = ti.field(real, max(1, f.spheres))
+        self.box_lo = ti.Vector.field(3, real, max(1, f.boxes))
+        self.box_hi = ti.Vector.field(3, real, max(1, f.boxes))
+        self.ground_y = ti.field(real, ())
+
+        # Render views (float32, as GGUI draws them).
+        self.render_x = ti.Vector.field(3, ti.f32, P)
+        self.render_n = ti.Vector.field(3, ti.f32, P)
+        self.render_color = ti.Vector.field(3, ti.f32, P)
+        self.base_color = ti.Vector.field(3, ti.f32, P)
+        self._vec3 = vec3
+        cpu = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+        self.serial_heavy = cpu and P < PARALLEL_MIN_HEAVY
+        self.serial_light = cpu and max(P, S) < PARALLEL_MIN_LIGHT
+        self.frame = 0
+        self.reset()
+
+    # ---------------------------------------------------------------- set-up
+    def reset(self):
+        top, sc = self.top, self.scene
+        P = self.capacity
+        self.x.from_numpy(top.rest.astype(self._np_real))
+        self.v.fill(0)
+        self.f.fill(0)
+        self.m.from_numpy(top.mass.astype(self._np_real))
+        self.w.from_numpy(np.where(top.pinned, 0.0, 1.0 / top.mass).astype(self._np_real))
+        self.live_particles[None] = P
+        if self.spring_count:
+            self.spring_a.from_numpy(top.springs[:, 0].copy())
+            self.spring_b.from_numpy(top.springs[:, 1].copy())
+            self.spring_L.from_numpy(top.rest_length.astype(self._np_real))
+            self.spring_family.from_numpy(top.family)
+            self.spring_alive.fill(1)
+        for c, (b, e) in enumerate(top.colours):
+            self.colour_begin[c], self.colour_end[c] = b, e
+        self.adj.from_numpy(_adjacency(top.springs, P, self.max_springs, encode_end=True))
+        self.vt.from_numpy(_adjacency(top.triangles, P, self.max_tris, encode_end=False))
+        if self.triangle_count:
+            self.tri.from_numpy(top.triangles.ravel().astype(np.int32))
+        for i, s in enumerate(sc.spheres):
+            self.sphere_c[i], self.sphere_r[i] = s.center, s.radius + sc.thickness
+        for i, b in enumerate(sc.boxes):
+            self.box_lo[i] = [c - sc.thickness for c in b.lo]
+            self.box_hi[i] = [c + sc.thickness for c in b.hi]
+        self.ground_y[None] = (sc.ground or 0.0) + sc.thickness
+        self.base_color.from_numpy(_checker(top))
+        self.grabbed[None] = NO_PARTICLE
+        self.set_params(sc)
+        self.frame = 0
+        self.time = 0.0
+
+    @property
+    def _np_real(self):
+        return np.float64 if self.real == ti.f64 else np.float32
+
+    def set_params(self, sc):
+        """Copy a scene's live values into the 0-D fields (no recompilation)."""
+        self.params = sc
+        self.k_family[None] = (sc.ks, sc.ks_shear, sc.ks_bend)
+        self.kd[None] = sc.kd
+        self.drag[None] = sc.drag
+        self.gravity[None] = (0.0, -sc.gravity, 0.0)
+        self.wind[None] = sc.wind
+        self.wind_coeff[None] = sc.wind_coeff
+        self.dt[None] = sc.dt
+        self.integrator[None] = INTEGRATOR_IDS[sc.integrator]
+        self.strain_limit[None] = sc.strain_limit
+        self.friction[None] = sc.friction
+
+    # ---------------------------------------------------------------- kernels
+    @ti.kernel
+    def compute_normals(self):
+        """Per-particle area-weighted normal / 3: a third of each incident triangle's area
+        along its normal (used by wind, seed eq. 3, and for shading)."""
+        ti.loop_config(serialize=self.serial_heavy)
+        for p in range(self.live_particles[None]):
+            acc = ti.Vector.zero(self.real, 3)
+            for k in range(ti.static(self.max_tris)):
+                t = self.vt[p, k]
+                if t >= 0:
+                    a, b, c = self.tri[3 * t], self.tri[3 * t + 1], self.tri[3 * t + 2]
+                    acc += (self.x[b] - self.x[a]).cross(self.x[c] - self.x[a]) / 6.0
+            self.normal[p] = acc
+
+    @ti.kernel
+    def accumulate_forces(self):
+        """F = gravity + drag + wind (seed eq. 3) + springs with dampers (seed eq. 4), gathered
+        per particle into f before any velocity changes, so thread order does not matter."""
+        ti.loop_config(serialize=self.serial_heavy)
+        for p in range(self.live_particles[None]):
+            if self.w[p] > 0:
+                xp, vp, mp = self.x[p], self.v[p], self.m[p]
+                fp = mp * self.gravity[None]
+                if ti.static(self.features.drag):
+                    fp += drag_force(mp, vp, self.drag[None], self.features.quadratic_drag)
+                if ti.static(self.features.wind):
+                    fp += wind_force(self.normal[p], vp, self.wind[None], self.wind_coeff[None])
+                for k in range(ti.static(self.max_springs)):
+                    e = self.adj[p, k]
+                    if e >= 0:
+                        s = e >> 1
+                        if self.spring_alive[s]:
+                            q = self.spring_b[s] if (e & 1) == 0 else self.spring_a[s]
+                            L = self.spring_L[s]
+                            ks = self.k_family[None][self.spring_family[s]] / ti.max(L, 1e-12)
+                            fp += spring_force(xp, self.x[q], vp, self.v[q], ks, self.kd[None], L)
+                self.f[p] = fp
+
+    @ti.kernel
+    def integrate(self):
+        """Explicit Euler (seed eq. 7: x advances with the old v) or symplectic Euler (v first,
+        x with the new v). A grabbed particle moves to its goal (kinematic, w = 0)."""
+        h = self.dt[None]
+        explicit = self.integrator[None] == EXPLICIT
+        g = self.grabbed[None]
+        ti.loop_config(serialize=self.serial_light)
+        for p in range(self.live_particles[None]):
+            xp, vp = self.x[p], self.v[p]
+            if self.w[p] > 0:
+                a = self.w[p] * self.f[p]
+                if explicit:
+                    xp, vp = xp + h * vp, vp + h * a
+                else:
+                    vp = vp + h * a
+                    xp = xp + h * vp
+            elif p == g:
+                goal = self.grab_goal[None]
+                xp, vp = goal, (goal - xp) / h
+            self.x[p], self.v[p] = xp, vp
+            if ti.static(self.features.strain_limit):
+                self.x_pre[p] = xp
+
+    @ti.kernel
+    def limit_strain(self):
+        """One Gauss-Seidel sweep of Provot's strain limit over structural and shear springs,
+        colour by colour (no two springs of a colour share a particle: no races)."""
+        tau = self.strain_limit[None]
+        for c in ti.static(range(self.colour_count)):
+            ti.loop_config(serialize=self.serial_light)
+            for s in range(self.colour_begin[c], self.colour_end[c]):
+                if self.spring_alive[s]:
+                    a, b = self.spring_a[s], self.spring_b[s]
+                    wa, wb = self.w[a], self.w[b]
+                    dc = strain_correction(self.x[a], self.x[b], wa, wb, self.spring_L[s], tau)
+                    self.x[a] += wa * dc
+                    self.x[b] -= wb * dc
+
+    @ti.kernel
+    def correct_velocities(self):
+        """After position constraints: v += (x - x_before) / h (Provot 1995; Mueller 2007)."""
+        h = self.dt[None]
+        ti.loop_config(serialize=self.serial_light)
+        for p in range(self.live_particles[None]):
+            if self.w[p] > 0:
+                self.v[p] += (self.x[p] - self.x_pre[p]) / h
+
+    @ti.kernel
+    def collide(self):
+        """Project particles out of the ground, spheres and boxes with a velocity correction
+        and Coulomb friction (constraint projection, Mueller et al. 2007)."""
+        mu = self.friction[None]
+        ti.loop_config(serialize=self.serial_light)
+        for p in range(self.live_particles[None]):
+            if self.w[p] > 0:
+                xp, vp = self.x[p], self.v[p]
+                if ti.static(self.features.ground):
+                    gy = self.ground_y[None]
+                    if xp.y < gy:
+                        xp.y = gy
+                        if vp.y < 0:
+                            vn = -vp.y
+                            vp.y = 0.0
+                            vt = ti.Vector([vp.x, 0.0, vp.z])
+                            st = vt.norm()
+                            if st > 1e-12:
+                                vp -= ti.min(1.0, mu * vn / st) * vt
+                for i in ti.static(range(self.features.spheres)):
+                    xp, vp = project_sphere(xp, vp, self.sphere_c[i], self.sphere_r[i], mu)
+                for i in ti.static(range(self.features.boxes)):
+                    xp, vp = project_box(xp, vp, self.box_lo[i], self.box_hi[i], mu)
+                self.x[p], self.v[p] = xp, vp
+
+    @ti.kernel
+    def find_nonfinite(self) -> ti.i32:
+        """Smallest index of a particle whose x or v is NaN or infinite, else -1."""
+        self.bad[None] = 2147483647
+        ti.loop_config(serialize=self.serial_light)
+        for p in range(self.live_particles[None]):
+            s = self.x[p].sum() + self.v[p].sum()
+            if not (s == s) or ti.abs(s) > 1e30:
+                ti.atomic_min(self.bad[None], p)
+        r = self.bad[None]
+        if r == 2147483647:
+            r = -1
+        return r
+
+    @ti.kernel
+    def update_render(self, strain_colors: ti.i32, tear_strain: ti.f32):
+        """Float32 copies for drawing; colour = checker, or strain from blue (rest) to red
+        (the tear threshold)."""
+        ti.loop_config(serialize=self.serial_heavy)
+        for p in range(self.live_particles[None]):
+            self.render_x[p] = ti.cast(self.x[p], ti.f32)
+            self.render_n[p] = ti.cast(self.normal[p], ti.f32).normalized()
+            c = self.base_color[p]
+            if strain_colors:
+                e = 0.0
+                for k in range(ti.static(self.max_springs)):
+                    code = self.adj[p, k]
+                    if code >= 0:
+                        s = code >> 1
+                        if self.spring_alive[s] and self.spring_family[s] == 0:
+                            d = (self.x[self.spring_a[s]] - self.x[self.spring_b[s]]).norm()
+                            e = ti.max(e, ti.cast(d / self.spring_L[s] - 1.0, ti.f32))
+                r = ti.min(ti.max(e / tear_strain, 0.0), 1.0)
+                c = (1.0 - r) * ti.Vector([0.2, 0.45, 0.95]) + r * ti.Vector([0.95, 0.15, 0.1])
+            self.render_color[p] = c
+
+    # ---------------------------------------------------------------- stepping
+    def substep(self):
+        f = self.features
+        if f.wind:
+            self.compute_normals()
+        self.accumulate_forces()
+        self.integrate()
+        if f.strain_limit:
+            for _ in range(self.params.strain_iters):
+                self.limit_strain()
+            self.correct_velocities()
+        if f.ground or f.spheres or f.boxes:
+            self.collide()
+
+    def step(self):
+        """Advance one frame (substeps x dt). Raises Unstable in the frame the state turns
+        non-finite."""
+        sc = self.params
+        g = self.grabbed[None]
+        start = self._grab_from if g >= 0 else None
+        for s in range(sc.substeps):
+            if start is not None:
+                self.grab_goal[None] = start + (self._grab_to - start) * ((s + 1) / sc.substeps)
+            self.substep()
+        if start is not None:
+            self._grab_from = self._grab_to
+        self.frame += 1
+        self.time += sc.substeps * sc.dt
+        bad = self.find_nonfinite()
+        if bad >= 0:
+            raise Unstable(self.frame, bad, sc)
+
+    # ---------------------------------------------------------------- interaction
+    def particle_at(self, u, v):
+        """Index of the particle nearest grid coordinate (u, v) in [0, 1]^2."""
+        n = self.top.n
+        i, j = round(u * (n - 1)), round(v * (n - 1))
+        hit = np.nonzero((self.top.grid_ij[:, 0] == i) & (self.top.grid_ij[:, 1] == j))[0]
+        return int(hit[0])
+
+    def grab(self, p):
+        """Hold particle p kinematically (zero inverse mass) until release()."""
+        if self.grabbed[None] >= 0:
+            self.release()
+        if self.w[p] == 0:      # pinned: cannot be grabbed
+            return False
+        self._grab_w = self.w[p]
+        self.grabbed[None] = p
+        self.w[p] = 0.0
+        self._grab_from = self._grab_to = np.array(self.x[p], float)
+        return True
+
+    def drag_to(self, target):
+        """Move the held particle to target over the next frame's substeps."""
+        if self.grabbed[None] >= 0:
+            self._grab_to = np.asarray(target, float)
+
+    def release(self, velocity=None):
+        """Let go; the particle keeps the given (mouse) velocity, or the one it was moved with."""
+        p = self.grabbed[None]
+        if p < 0:
+            return
+        self.w[p] = self._grab_w
+        if velocity is not None:
+            self.v[p] = velocity
+        self.grabbed[None] = NO_PARTICLE
+
+    # ---------------------------------------------------------------- views and stats
+    def positions(self):
+        return self.x.to_numpy()[: self.live_particles[None]]
+
+    def velocities(self):
+        return self.v.to_numpy()[: self.live_particles[None]]
+
+    def spring_strains(self, families=(0, 1, 2)):
+        x = self.positions().astype(np.float64)
+        a, b = self.spring_a.to_numpy(), self.spring_b.to_numpy()
+        L = self.spring_L.to_numpy().astype(np.float64)
+        keep = (self.spring_alive.to_numpy() == 1) & np.isin(self.spring_family.to_numpy(), families)
+        d = np.linalg.norm(x[a[keep]] - x[b[keep]], axis=1)
+        return d / np.maximum(L[keep], 1e-12) - 1.0
+
+    def stats(self):
+        """One stats row of the command-line contract (float64, computed with numpy)."""
+        sc = self.params
+        x = self.positions().astype(np.float64)
+        v = self.velocities().astype(np.float64)
+        m = self.m.to_numpy()[: len(x)].astype(np.float64)
+        a, b = self.spring_a.to_numpy(), self.spring_b.to_numpy()
+        alive = self.spring_alive.to_numpy() == 1
+        L = self.spring_L.to_numpy().astype(np.float64)
+        fam = self.spring_family.to_numpy()
+        ks = np.array([sc.ks, sc.ks_shear, sc.ks_bend])[fam] / np.maximum(L, 1e-12)
+        length = np.linalg.norm(x[a] - x[b], axis=1)
+        strain = np.where(alive, length / np.maximum(L, 1e-12) - 1.0, 0.0)
+        elastic = 0.5 * np.sum(np.where(alive, ks * (length - L) ** 2, 0.0))
+        finite = bool(np.isfinite(x).all() and np.isfinite(v).all())
+        return {
+            "frame": self.frame,
+            "t": self.time,
+            "particles": int(len(x)),
+            "springs": int(alive.sum()),
+            "torn": int((~alive).sum()),
+            "max_strain": float(strain[alive].max()) if alive.any() else 0.0,
+            "mean_strain": float(strain[alive].mean()) if alive.any() else 0.0,
+            "kinetic_energy": float(0.5 * np.sum(m * np.sum(v * v, axis=1))),
+            "potential_energy": float(np.sum(m * sc.gravity * x[:, 1]) + elastic),
+            "penetration": float(self.penetration(x)),
+            "finite": finite,
+        }
+
+    def penetration(self, x=None):
+        """Deepest particle inside a collider (m), measured against the true surfaces."""
+        sc = self.params
+        x = self.positions().astype(np.float64) if x is None else x
+        depth = np.zeros(len(x))
+        if sc.ground is not None:
+            depth = np.maximum(depth, sc.ground - x[:, 1])
+        for s in sc.spheres:
+            depth = np.maximum(depth, s.radius - np.linalg.norm(x - np.asarray(s.center), axis=1))
+        for bx in sc.boxes:
+            lo, hi = np.asarray(bx.lo), np.asarray(bx.hi)
+            inside = np.minimum(x - lo, hi - x).min(axis=1)
+            depth = np.maximum(depth, inside)
+        return float(depth.max()) if len(depth) else 0.0
+
+
+def _adjacency(elements, count, width, encode_end):
+    """Per-particle list of incident elements (springs or triangles), -1 padded.
+    Springs are encoded 2*s + end so a gather knows which end it is."""
+    out = np.full((count, width), -1, np.int32)
+    if len(elements) == 0:
+        return out
+    k = elements.shape[1]
+    owner = elements.ravel()
+    ids = np.repeat(np.arange(len(elements)), k)
+    ends = np.tile(np.arange(k), len(elements))
+    code = 2 * ids + ends if encode_end else ids
+    order = np.argsort(owner, kind="stable")
+    owner, code = owner[order], code[order]
+    first = np.searchsorted(owner, np.arange(count))
+    slot = np.arange(len(owner)) - first[owner]
+    out[owner, slot] = code
+    return out
+
+
+def _checker(top):
+    """Checker colours by grid cell, as in Taichi's cloth example (4 x 4 cells)."""
+    i, j = top.grid_ij[:, 0], top.grid_ij[:, 1]
+    even = ((i // 4 + j // 4) % 2 == 0)[:, None]
+    return np.where(even, [0.22, 0.72, 0.52], [1.0, 0.334, 0.52]).astype(np.float32)

@@ -1,0 +1,97 @@
+"""The largest stable substep, predicted from stiffness, damping and masses before running.
+
+For symplectic Euler on x'' = -w^2 x - g x' the step is stable while h^2 w^2 + 2 h g < 4
+(the trace/determinant condition of its 2x2 update matrix), so h_max = (sqrt(g^2 + 4 w^2) - g) / w^2.
+w^2 is the largest eigenvalue of M^-1 K at rest, found by power iteration on the symmetric
+M^-1/2 K M^-1/2 (each spring adds k u u^T to its ends); g is the damping that mode feels
+(Rayleigh quotient of the dampers' matrix D, same pattern with kd), plus linear drag.
+Block Gershgorin (lambda_max <= max_i 2 sum_j k_ij / m_i) is the fallback for huge grids:
+exact for a uniform chain (4k/m), about 2x too high for a grid with shear and bend springs.
+"""
+import numpy as np
+
+POWER_ITERATION_MAX_PARTICLES = 300_000
+
+
+def spring_constants(top, scene):
+    """k = ks / L for each spring, with its family's stiffness on strain."""
+    ks = np.array([scene.ks, scene.ks_shear, scene.ks_bend])[top.family]
+    return ks / np.maximum(top.rest_length, 1e-12)
+
+
+def _matvec(top, coeff, u, y):
+    """(sum over springs of c u u^T between the two ends) applied to y, (P, 3) -> (P, 3)."""
+    a, b = top.springs[:, 0], top.springs[:, 1]
+    f = (coeff * np.einsum("ij,ij->i", u, y[a] - y[b]))[:, None] * u
+    n = len(y)
+    return np.stack([np.bincount(a, f[:, c], n) - np.bincount(b, f[:, c], n) for c in range(3)], 1)
+
+
+def fastest_mode(top, scene, iters=300, tol=1e-5, seed=0):
+    """(w, g): the highest undamped frequency of the springs at rest and that mode's damping."""
+    if len(top.springs) == 0 or top.pinned.all():
+        return 0.0, 0.0
+    if len(top.mass) > POWER_ITERATION_MAX_PARTICLES:
+        return bounds(top, scene)
+    d = top.rest[top.springs[:, 1]] - top.rest[top.springs[:, 0]]
+    u = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
+    k = spring_constants(top, scene)
+    s = np.where(top.pinned, 0.0, 1.0 / np.sqrt(top.mass))[:, None]    # M^-1/2, pins fixed
+    rng = np.random.default_rng(seed)
+    y = rng.standard_normal((len(top.mass), 3)) * s
+    lam = 0.0
+    for _ in range(iters):
+        y /= np.linalg.norm(y)
+        z = s * _matvec(top, k, u, s * y)
+        new = float(np.sum(y * z))
+        y = z
+        if abs(new - lam) <= tol * abs(new):
+            lam = new
+            break
+        lam = new
+    y /= np.linalg.norm(y)
+    g = float(np.sum(y * s * _matvec(top, np.full(len(k), scene.kd), u, s * y)))
+    if scene.drag_model == "linear":
+        g += scene.drag
+    return float(np.sqrt(max(lam, 0.0))), g
+
+
+def bounds(top, scene):
+    """(w_max, g_max): Gershgorin bounds on the fastest frequency (rad/s) and damping (1/s)."""
+    k = spring_constants(top, scene)
+    free = ~top.pinned
+    sk = np.bincount(top.springs.ravel(), np.repeat(k, 2), minlength=len(top.mass))
+    sd = np.bincount(top.springs.ravel(), np.full(2 * len(k), scene.kd), minlength=len(top.mass))
+    if not free.any() or not len(k):
+        return 0.0, 0.0
+    w2 = np.max(2 * sk[free] / top.mass[free])
+    g = np.max(2 * sd[free] / top.mass[free])
+    if scene.drag_model == "linear":
+        g += scene.drag
+    return float(np.sqrt(w2)), float(g)
+
+
+def max_stable_dt(top, scene, integrator=None):
+    """Predicted largest stable substep (s) for the scene's integrator; inf if none applies.
+    Explicit Euler amplifies every undamped oscillation (|1 + i w h| > 1): its limit comes only
+    from damping, h < 2 g / (w^2 + g^2) for the mode with frequency w."""
+    w, g = fastest_mode(top, scene)
+    if w == 0:
+        return float("inf")
+    integrator = integrator or scene.integrator
+    if integrator == "symplectic_euler":
+        return (np.sqrt(g * g + 4 * w * w) - g) / (w * w)
+    if integrator == "explicit_euler":
+        return 2 * g / (w * w + g * g)
+    return float("inf")
+
+
+def advice(top, scene):
+    """A one-line warning when dt exceeds the predicted limit, else None."""
+    h = max_stable_dt(top, scene)
+    if scene.dt <= h:
+        return None
+    need = int(np.ceil(scene.substeps * scene.dt / (0.9 * h)))
+    return (f"warning: dt={scene.dt:.3g} s exceeds the predicted stability limit {h:.3g} s of "
+            f"{scene.integrator}; expect it to blow up or jitter. Try --set substeps={need} "
+            f"(dt={scene.substeps * scene.dt / need:.3g}) or a lower ks")

@@ -1,0 +1,138 @@
+"""Tearcloth: a real-time, tearable cloth simulator on Taichi.
+
+    python main.py                                  the app (GGUI window), scene "tear"
+    python main.py --list-scenes
+    python main.py --headless --scene NAME --frames N --out FILE.mp4|.gif
+    python main.py --bench --scene NAME [--frames N] [--json FILE]
+
+Exit codes: 0 done, 1 simulation unstable, 2 bad command line or parameter, 130 interrupted.
+"""
+import argparse
+import os
+import sys
+
+EXIT_USAGE = 2
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):
+        fail(message)
+
+
+def fail(message):
+    print(f"main.py: error: {message}", file=sys.stderr)
+    sys.exit(EXIT_USAGE)
+
+
+def parse(argv):
+    p = Parser(description="Tearcloth: tearable cloth simulation on Taichi")
+    p.add_argument("--scene", default="tear", help="scene name (see --list-scenes)")
+    p.add_argument("--list-scenes", action="store_true", help="one line a scene")
+    p.add_argument("--headless", action="store_true", help="record to --out without a window")
+    p.add_argument("--frames", type=int, help="frames to record or time")
+    p.add_argument("--out", help="video file (.mp4 or .gif) for --headless")
+    p.add_argument("--bench", action="store_true", help="time the simulation (see README)")
+    p.add_argument("--quick", action="store_true", help="with --bench: the short study")
+    p.add_argument("--json", help="with --bench: write the results as JSON")
+    p.add_argument("--compare-example", action="store_true",
+                   help="with --bench --scene drape: also time Taichi's own cloth example")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene parameter (repeatable)")
+    p.add_argument("--stats", help="write one JSON object a frame to this file")
+    p.add_argument("--arch", default="auto", help="cpu, gpu, cuda or vulkan (default: best)")
+    p.add_argument("--renderer", default="auto", help="ggui, software or auto")
+    p.add_argument("--fps", type=int, help="video frames a second (default: the scene's)")
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--seed", type=int, default=0, help="seed for anything random in a scene")
+    a = p.parse_args(argv)
+    from cloth.runtime import ARCHES
+    if a.arch not in ARCHES:
+        fail(f"--arch {a.arch}: expected one of {', '.join(ARCHES[1:])}")
+    if a.renderer not in ("auto", "ggui", "software"):
+        fail(f"--renderer {a.renderer}: expected ggui, software or auto")
+    if a.frames is not None and not 1 <= a.frames <= 1_000_000:
+        fail(f"--frames {a.frames}: expected a whole number from 1 to 1000000")
+    if a.fps is not None and not 1 <= a.fps <= 240:
+        fail(f"--fps {a.fps}: expected 1 to 240")
+    for name in ("width", "height"):
+        v = getattr(a, name)
+        if not 16 <= v <= 8192:
+            fail(f"--{name} {v}: expected 16 to 8192 pixels")
+    if a.headless:
+        if not a.out:
+            fail("--headless needs --out FILE (.mp4 or .gif)")
+        if not a.out.lower().endswith((".mp4", ".gif")):
+            fail(f"--out {a.out}: the file must end in .mp4 or .gif")
+        if a.out.lower().endswith(".mp4") and (a.width % 2 or a.height % 2):
+            fail("--width and --height must be even for MP4 (H.264 4:2:0)")
+        folder = os.path.dirname(os.path.abspath(a.out))
+        if not os.path.isdir(folder):
+            fail(f"--out {a.out}: folder {folder} does not exist")
+    for path in (a.stats, a.json):
+        if path and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+            fail(f"{path}: its folder does not exist")
+    return a
+
+
+def load_scene(a):
+    import scenes
+    from cloth import SceneError
+    try:
+        sc = scenes.load(a.scene)
+        sets = list(a.set) + ([f"fps={a.fps}"] if a.fps else [])
+        return sc.with_overrides(sets) if sets else sc
+    except SceneError as e:
+        fail(str(e))
+
+
+def main(argv=None):
+    a = parse(sys.argv[1:] if argv is None else argv)
+    import cloth  # noqa: F401  (quiet taichi start-up)
+    if a.list_scenes:
+        import scenes
+        for sc in scenes.all_scenes():
+            print(f"{sc.name:<10} {sc.summary}")
+        return 0
+    sc = load_scene(a)
+    from cloth import grid, stability
+    warning = stability.advice(grid.grid(sc), sc)
+    if warning:
+        print(warning, file=sys.stderr)
+    from cloth.runtime import BackendUnavailable, init
+    try:
+        arch = init(a.arch)
+    except BackendUnavailable as e:
+        fail(str(e))
+    if a.bench:
+        from cloth import bench
+        if not a.scene or "--scene" not in (argv or sys.argv):
+            fail("--bench without --scene: the speed-versus-error study is not built yet; "
+                 "use --bench --scene NAME")
+        return bench.bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
+                                 compare_example=a.compare_example, seed=a.seed)
+    if a.headless:
+        return run_headless(a, sc)
+    from ui import app
+    return app.run(sc, a)
+
+
+def run_headless(a, sc):
+    from cloth import Cloth
+    from ui import record, render
+    cl = Cloth(sc, seed=a.seed)
+    fr = render.Frame(cl)
+    try:
+        r = render.make_renderer(fr, a.width, a.height, a.renderer)
+    except render.RendererUnavailable as e:
+        fail(str(e))
+    return record.record(cl, fr, r, render.make_camera(sc), a.frames or 120, a.out,
+                         a.fps or sc.fps, a.stats)
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)

@@ -1,0 +1,78 @@
+"""Headless recording: simulate, render and write frame by frame to MP4 or GIF with imageio.
+Ctrl-C or an instability closes the file properly, so every frame written stays playable."""
+import json
+import sys
+import time
+
+import imageio.v2 as imageio
+
+from cloth.script import DragScript
+from cloth.sim import Unstable
+
+EXIT_OK, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 1, 130
+
+
+def open_writer(path, fps):
+    if str(path).lower().endswith(".gif"):
+        return imageio.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
+    return imageio.get_writer(path, fps=fps, codec="libx264", quality=8,
+                              pixelformat="yuv420p", macro_block_size=1)
+
+
+class Progress:
+    def __init__(self, total, out=sys.stderr):
+        self.total, self.out, self.tty = total, out, out.isatty()
+        self.shown = -1
+
+    def __call__(self, done):
+        pct = 100 * done // self.total
+        if self.tty:
+            bar = "#" * (pct // 4)
+            self.out.write(f"\r[{bar:<25}] {done}/{self.total} frames")
+            if done == self.total:
+                self.out.write("\n")
+            self.out.flush()
+        elif pct // 25 != self.shown:
+            self.shown = pct // 25
+            print(f"recorded {done}/{self.total} frames", file=self.out, flush=True)
+
+
+def record(cloth, frame, renderer, camera, frames, out, fps, stats_path=None, log=sys.stderr):
+    """Write exactly `frames` frames (fewer only when interrupted or unstable); returns the
+    contract's exit code."""
+    script = DragScript(cloth, cloth.scene.drags)
+    stats = open(stats_path, "w") if stats_path else None
+    writer = open_writer(out, fps)
+    progress = Progress(frames, log)
+    written, code = 0, EXIT_OK
+    try:
+        for k in range(frames):
+            t0 = time.perf_counter()
+            if k > 0:       # frame 0 shows the initial state
+                script.before_frame()
+                cloth.step()
+            t1 = time.perf_counter()
+            frame.update()
+            image = renderer.render(camera)
+            t2 = time.perf_counter()
+            writer.append_data(image)
+            written += 1
+            if stats:
+                row = cloth.stats()
+                row.update(sim_ms=1e3 * (t1 - t0), render_ms=1e3 * (t2 - t1))
+                stats.write(json.dumps(row) + "\n")
+                stats.flush()
+            progress(written)
+    except Unstable as e:
+        print(f"\n{e}; the video keeps the {written} frames before it", file=log)
+        code = EXIT_UNSTABLE
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: {written} frames kept in {out}", file=log)
+        code = EXIT_INTERRUPTED
+    finally:
+        writer.close()
+        if stats:
+            stats.close()
+    if code == EXIT_OK:
+        print(f"wrote {written} frames to {out}", file=log)
+    return code

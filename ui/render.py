@@ -1,0 +1,251 @@
+"""Renderers that draw the same picture: GGUI (window or offscreen Vulkan) and a software
+rasterizer written in Taichi kernels for machines without Vulkan. Both take the camera
+matrices from ti.ui.Camera and light the cloth the same way (ambient + one point light,
+two-sided Lambert)."""
+import importlib
+import sys
+
+import numpy as np
+import taichi as ti
+
+from . import geometry
+
+# Taichi 1.7.4's SceneV2 hands the renderer raw pointers into numpy arrays it creates per
+# call (vertex buffer, indices) and drops them before the frame is drawn: on CPU backends the
+# draw reads freed memory and meshes vanish from random frames. Keep them alive two frames.
+_ggui_scene = importlib.import_module("taichi.ui.scene")
+_alive = [[], []]
+
+
+def _kept(make):
+    def wrapper(*args, **kwargs):
+        arr = make(*args, **kwargs)
+        _alive[-1].append(arr)
+        return arr
+    return wrapper
+
+
+_ggui_scene.get_vbo_field_v2 = _kept(_ggui_scene.get_vbo_field_v2)
+_ggui_scene.get_indices_field_v2 = _kept(_ggui_scene.get_indices_field_v2)
+
+
+def _next_ggui_frame():
+    _alive.pop(0)
+    _alive.append([])
+
+BACKGROUND = (0.93, 0.94, 0.96)
+AMBIENT = 0.45
+LIGHT = 0.7
+
+
+def make_camera(scene):
+    cam = ti.ui.Camera()
+    (px, py, pz), (lx, ly, lz) = scene.camera
+    cam.position(px, py, pz)
+    cam.lookat(lx, ly, lz)
+    cam.up(0, 1, 0)
+    cam.fov(45)
+    return cam
+
+
+def light_position(scene):
+    (px, py, pz), (lx, ly, lz) = scene.camera
+    return (lx + 1.5, ly + 3.0, lz + 2.5)
+
+
+@ti.data_oriented
+class Frame:
+    """What both renderers draw: one mesh of the cloth followed by the static geometry
+    (ground, colliders, pins), in float32 fields. One mesh a frame also keeps GGUI on the
+    software Vulkan driver from dropping meshes between draws."""
+
+    def __init__(self, cloth):
+        self.cloth = cloth
+        sc = cloth.scene
+        st = geometry.static_meshes(sc, cloth.top.rest[cloth.top.pinned])
+        self.light = light_position(sc)
+        self.nc, self.tc = cloth.capacity, cloth.triangle_count
+        ns, ts = (0, 0) if st is None else (len(st[0]), len(st[3]))
+        nv = self.nc + ns
+        self.vertex_count, self.triangle_count = nv, self.tc + ts
+        self.pos = ti.Vector.field(3, ti.f32, nv)
+        self.nrm = ti.Vector.field(3, ti.f32, nv)
+        self.col = ti.Vector.field(3, ti.f32, nv)
+        self.idx = ti.field(ti.i32, max(1, 3 * self.triangle_count))
+        zeros = np.zeros((self.nc, 3), np.float32)
+        if st is not None:
+            self.pos.from_numpy(np.concatenate([zeros, st[0]]))
+            self.nrm.from_numpy(np.concatenate([zeros, st[1]]))
+            self.col.from_numpy(np.concatenate([zeros, st[2]]))
+        self.static_idx = None if st is None else (st[3] + self.nc).ravel().astype(np.int32)
+        self.update_indices()
+
+    def update_indices(self):
+        """Cloth triangles, then static ones (call again when tearing changes the cloth's)."""
+        cloth_idx = self.cloth.tri.to_numpy()[: 3 * self.tc]
+        parts = [cloth_idx] + ([self.static_idx] if self.static_idx is not None else [])
+        self.idx.from_numpy(np.concatenate(parts).astype(np.int32))
+
+    @ti.kernel
+    def copy_cloth(self, n: ti.i32, x: ti.template(), nrm: ti.template(), col: ti.template()):
+        for i in range(n):
+            self.pos[i], self.nrm[i], self.col[i] = x[i], nrm[i], col[i]
+
+    def update(self, strain_colors=False):
+        c = self.cloth
+        c.compute_normals()
+        c.update_render(int(strain_colors), float(c.params.tear_strain or 0.3))
+        self.copy_cloth(c.live_particles[None], c.render_x, c.render_n, c.render_color)
+
+
+class GGUIRenderer:
+    name = "ggui"
+
+    def __init__(self, frame, width, height, window=None):
+        self.frame, self.width, self.height = frame, width, height
+        self.window = window or ti.ui.Window("Tearcloth", (width, height), show_window=False,
+                                             vsync=False)
+        self.canvas = self.window.get_canvas()
+        self.scene3d = self.window.get_scene()
+
+    def draw(self, camera, wireframe=False):
+        fr, s = self.frame, self.scene3d
+        _next_ggui_frame()
+        self.canvas.set_background_color(BACKGROUND)
+        s.set_camera(camera)
+        s.ambient_light((AMBIENT,) * 3)
+        s.point_light(fr.light, (LIGHT,) * 3)
+        s.mesh(fr.pos, indices=fr.idx, normals=fr.nrm, per_vertex_color=fr.col, two_sided=True,
+               index_count=3 * fr.triangle_count, show_wireframe=wireframe)
+        self.canvas.scene(s)
+
+    def render(self, camera):
+        """An offscreen frame as (height, width, 3) uint8, row 0 at the top."""
+        self.draw(camera)
+        img = self.window.get_image_buffer_as_numpy()
+        return _to_rgb8(img)
+
+
+@ti.data_oriented
+class SoftwareRenderer:
+    """A z-buffered triangle rasterizer in Taichi kernels. Depth and triangle id are packed in
+    one 64-bit key and resolved with atomic_min, so the picture does not depend on thread order."""
+    name = "software"
+
+    def __init__(self, frame, width, height):
+        self.frame, self.width, self.height = frame, width, height
+        self.pos, self.nrm, self.col, self.idx = frame.pos, frame.nrm, frame.col, frame.idx
+        self.scr = ti.Vector.field(3, ti.f32, frame.vertex_count)   # pixel x, y (up), depth w
+        self.key = ti.field(ti.i64, (width, height))
+        self.img = ti.Vector.field(3, ti.f32, (width, height))
+
+    @ti.kernel
+    def project(self, m: ti.types.matrix(4, 4, ti.f32), nv: ti.i32):
+        """Clip = M (x, 1) with M = (V P)^T from ti.ui.Camera; screen in pixels, y up."""
+        for i in range(nv):
+            p = self.pos[i]
+            h = m @ ti.Vector([p.x, p.y, p.z, 1.0])
+            w = h.w
+            self.scr[i] = ti.Vector([(h.x / w + 1.0) * 0.5 * self.width,
+                                     (h.y / w + 1.0) * 0.5 * self.height, w])
+
+    @ti.kernel
+    def clear(self):
+        for i, j in self.key:
+            self.key[i, j] = ti.i64(0x7FFFFFFFFFFFFFFF)
+
+    @ti.func
+    def depth_key(self, w, ident):
+        q = ti.cast(ti.min(w, 1000.0) / 1000.0 * 2147483647.0, ti.i64)
+        return (q << 32) | ti.cast(ident, ti.i64)
+
+    @ti.kernel
+    def raster(self, count: ti.i32):
+        """For each triangle, every pixel centre it covers bids its (depth, id) key."""
+        for t in range(count):
+            a, b, c = self.scr[self.idx[3 * t]], self.scr[self.idx[3 * t + 1]], self.scr[self.idx[3 * t + 2]]
+            if a.z > 0.01 and b.z > 0.01 and c.z > 0.01:
+                area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
+                if ti.abs(area) > 1e-12:
+                    x0 = ti.max(0, ti.cast(ti.floor(ti.min(a.x, b.x, c.x)), ti.i32))
+                    x1 = ti.min(self.width - 1, ti.cast(ti.ceil(ti.max(a.x, b.x, c.x)), ti.i32))
+                    y0 = ti.max(0, ti.cast(ti.floor(ti.min(a.y, b.y, c.y)), ti.i32))
+                    y1 = ti.min(self.height - 1, ti.cast(ti.ceil(ti.max(a.y, b.y, c.y)), ti.i32))
+                    for px, py in ti.ndrange((x0, x1 + 1), (y0, y1 + 1)):
+                        bary = barycentric(a, b, c, px + 0.5, py + 0.5, area)
+                        if bary.min() >= 0:
+                            inv_w = bary.x / a.z + bary.y / b.z + bary.z / c.z
+                            ti.atomic_min(self.key[px, py], self.depth_key(1.0 / inv_w, t))
+
+    @ti.kernel
+    def shade(self, light: ti.types.vector(3, ti.f32)):
+        """Resolve each pixel's winning triangle: perspective-correct colour and normal,
+        two-sided Lambert with ambient and one point light."""
+        for px, py in self.key:
+            key = self.key[px, py]
+            rgb = ti.Vector(BACKGROUND)
+            if key != ti.i64(0x7FFFFFFFFFFFFFFF):
+                t = ti.cast(key & ti.i64(0xFFFFFFFF), ti.i32)
+                ia, ib, ic = self.idx[3 * t], self.idx[3 * t + 1], self.idx[3 * t + 2]
+                a, b, c = self.scr[ia], self.scr[ib], self.scr[ic]
+                area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
+                bary = barycentric(a, b, c, px + 0.5, py + 0.5, area)
+                lam = ti.Vector([bary.x / a.z, bary.y / b.z, bary.z / c.z])
+                lam /= lam.sum()
+                pos = lam.x * self.pos[ia] + lam.y * self.pos[ib] + lam.z * self.pos[ic]
+                n = (lam.x * self.nrm[ia] + lam.y * self.nrm[ib] + lam.z * self.nrm[ic]).normalized()
+                albedo = lam.x * self.col[ia] + lam.y * self.col[ib] + lam.z * self.col[ic]
+                # two-sided: either face takes the light, as GGUI's two_sided meshes do
+                diffuse = ti.abs(n.dot((light - pos).normalized()))
+                rgb = albedo * (AMBIENT + LIGHT * diffuse)
+            self.img[px, py] = ti.min(rgb, 1.0)
+
+    def render(self, camera):
+        fr = self.frame
+        aspect = self.width / self.height
+        vp = np.array(camera.get_view_matrix()) @ np.array(camera.get_projection_matrix(aspect))
+        m = vp.T.astype(np.float32)
+        self.project(m, self.pos.shape[0])
+        self.clear()
+        self.raster(fr.triangle_count)
+        self.shade(ti.Vector(fr.light, ti.f32))
+        return _to_rgb8(self.img.to_numpy())
+
+
+@ti.func
+def barycentric(a, b, c, x, y, area):
+    w0 = ((b.x - x) * (c.y - y) - (b.y - y) * (c.x - x)) / area
+    w1 = ((c.x - x) * (a.y - y) - (c.y - y) * (a.x - x)) / area
+    return ti.Vector([w0, w1, 1.0 - w0 - w1])
+
+
+def _field_from(arr, dim):
+    f = ti.Vector.field(dim, ti.f32, len(arr))
+    f.from_numpy(arr.astype(np.float32))
+    return f
+
+
+def _to_rgb8(img):
+    """(width, height, C) float buffer with y up -> (height, width, 3) uint8 with row 0 on top."""
+    rgb = np.clip(img[..., :3], 0, 1).transpose(1, 0, 2)[::-1]
+    return np.ascontiguousarray((rgb * 255 + 0.5).astype(np.uint8))
+
+
+def make_renderer(frame, width, height, choice="auto", log=sys.stderr):
+    """GGUI offscreen where Vulkan works, else the software rasterizer; says which one ran."""
+    if choice in ("auto", "ggui"):
+        try:
+            r = GGUIRenderer(frame, width, height)
+            print(f"renderer: ggui (Vulkan, offscreen) {width}x{height}", file=log)
+            return r
+        except RuntimeError as e:
+            if choice == "ggui":
+                raise RendererUnavailable(f"--renderer ggui: no Vulkan device ({e})") from None
+            print(f"renderer: software (no Vulkan: {e}) {width}x{height}", file=log)
+    else:
+        print(f"renderer: software {width}x{height}", file=log)
+    return SoftwareRenderer(frame, width, height)
+
+
+class RendererUnavailable(RuntimeError):
+    pass
