@@ -82,11 +82,12 @@ class Cloth:
         self.live_particles = ti.field(ti.i32, ())
 
         # Springs: ends, rest length (m), family; `alive` lets tearing cut them.
-        self.spring_a = ti.field(ti.i32, S)
-        self.spring_b = ti.field(ti.i32, S)
-        self.spring_L = ti.field(real, S)
-        self.spring_family = ti.field(ti.i32, S)
-        self.spring_alive = ti.field(ti.i32, S)
+        Sf = max(1, S)
+        self.spring_a = ti.field(ti.i32, Sf)
+        self.spring_b = ti.field(ti.i32, Sf)
+        self.spring_L = ti.field(real, Sf)
+        self.spring_family = ti.field(ti.i32, Sf)
+        self.spring_alive = ti.field(ti.i32, Sf)
         ncol = max(1, len(top.colours))
         self.colour_begin = ti.field(ti.i32, ncol)
         self.colour_end = ti.field(ti.i32, ncol)
@@ -307,8 +308,7 @@ class Cloth:
         self.bad[None] = 2147483647
         ti.loop_config(serialize=self.serial_light)
         for p in range(self.live_particles[None]):
-            s = self.x[p].sum() + self.v[p].sum()
-            if not (s == s) or ti.abs(s) > 1e30:
+            if nonfinite(self.x[p].sum() + self.v[p].sum(), self.real):
                 ti.atomic_min(self.bad[None], p)
         r = self.bad[None]
         if r == 2147483647:
@@ -413,9 +413,10 @@ class Cloth:
 
     def spring_strains(self, families=(0, 1, 2)):
         x = self.positions().astype(np.float64)
-        a, b = self.spring_a.to_numpy(), self.spring_b.to_numpy()
-        L = self.spring_L.to_numpy().astype(np.float64)
-        keep = (self.spring_alive.to_numpy() == 1) & np.isin(self.spring_family.to_numpy(), families)
+        S = self.spring_count
+        a, b = self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S]
+        L = self.spring_L.to_numpy()[:S].astype(np.float64)
+        keep = (self.spring_alive.to_numpy()[:S] == 1) & np.isin(self.spring_family.to_numpy()[:S], families)
         d = np.linalg.norm(x[a[keep]] - x[b[keep]], axis=1)
         return d / np.maximum(L[keep], 1e-12) - 1.0
 
@@ -425,10 +426,11 @@ class Cloth:
         x = self.positions().astype(np.float64)
         v = self.velocities().astype(np.float64)
         m = self.m.to_numpy()[: len(x)].astype(np.float64)
-        a, b = self.spring_a.to_numpy(), self.spring_b.to_numpy()
-        alive = self.spring_alive.to_numpy() == 1
-        L = self.spring_L.to_numpy().astype(np.float64)
-        fam = self.spring_family.to_numpy()
+        S = self.spring_count
+        a, b = self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S]
+        alive = self.spring_alive.to_numpy()[:S] == 1
+        L = self.spring_L.to_numpy()[:S].astype(np.float64)
+        fam = self.spring_family.to_numpy()[:S]
         ks = np.array([sc.ks, sc.ks_shear, sc.ks_bend])[fam] / np.maximum(L, 1e-12)
         length = np.linalg.norm(x[a] - x[b], axis=1)
         strain = np.where(alive, length / np.maximum(L, 1e-12) - 1.0, 0.0)
@@ -462,6 +464,18 @@ class Cloth:
             inside = np.minimum(x - lo, hi - x).min(axis=1)
             depth = np.maximum(depth, inside)
         return float(depth.max()) if len(depth) else 0.0
+
+
+@ti.func
+def nonfinite(s, real: ti.template()):
+    """NaN or infinity, read from the exponent bits: comparisons like s != s are folded
+    away under fast math. A sum is non-finite if any term is (or if it overflows)."""
+    r = False
+    if ti.static(real == ti.f64):
+        r = (ti.bit_cast(s, ti.i64) & 0x7FF0000000000000) == 0x7FF0000000000000
+    else:
+        r = (ti.bit_cast(s, ti.i32) & 0x7F800000) == 0x7F800000
+    return r
 
 
 def _adjacency(elements, count, width, encode_end):

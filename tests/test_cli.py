@@ -1,0 +1,102 @@
+"""The command-line contract: clear one-line errors with exit 2, exit 1 on instability with
+the video kept, exit 130 on Ctrl-C with the video kept, and the bench's JSON."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import imageio.v2 as imageio
+import pytest
+
+from conftest import ROOT
+
+BAD = [
+    (["--scene", "nope"], "unknown scene"),
+    (["--set", "bogus=1"], "unknown parameter 'bogus'"),
+    (["--set", "ks=abc"], "ks=abc"),
+    (["--set", "n=1"], "n=1"),
+    (["--set", "dt=-1"], "dt=-1.0"),
+    (["--set", "integrator=rk4"], "integrator"),
+    (["--set", "wind=1,2"], "wind=1,2"),
+    (["--set", "novalue"], "KEY=VALUE"),
+    (["--frames", "0", "--headless", "--out", "x.mp4"], "--frames 0"),
+    (["--frames", "ten"], "--frames"),
+    (["--headless"], "--out"),
+    (["--headless", "--out", "x.avi"], ".mp4 or .gif"),
+    (["--headless", "--out", "/no/such/folder/x.mp4"], "does not exist"),
+    (["--arch", "tpu"], "--arch tpu"),
+    (["--renderer", "opengl"], "--renderer"),
+    (["--width", "7"], "--width 7"),
+    (["--headless", "--out", "x.mp4", "--width", "161"], "even"),
+    (["--no-such-flag"], "unrecognized"),
+]
+
+
+@pytest.mark.parametrize("args,needle", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_is_one_line_and_exit_2(run_main, args, needle):
+    r = run_main(*args)
+    assert r.returncode == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert needle in lines[0] and "Traceback" not in r.stderr
+
+
+def test_list_scenes(run_main):
+    r = run_main("--list-scenes")
+    assert r.returncode == 0
+    names = [line.split()[0] for line in r.stdout.splitlines()]
+    assert names == ["tear", "hanging", "drape", "flag"]
+    assert all(len(line.split(None, 1)) == 2 for line in r.stdout.splitlines())
+
+
+def test_instability_exits_1_names_the_frame_and_keeps_the_video(run_main, tmp_path):
+    out = tmp_path / "boom.mp4"
+    r = run_main("--headless", "--scene", "hanging", "--set", "integrator=explicit_euler",
+                 "--set", "strain_limit=0", "--set", "substeps=4", "--frames", "200",
+                 "--out", str(out), "--width", "96", "--height", "64")
+    assert r.returncode == 1
+    assert "warning: dt=" in r.stderr                 # predicted before simulating
+    assert "non-finite state at frame" in r.stderr and "Traceback" not in r.stderr
+    frame = int(r.stderr.split("at frame ")[1].split()[0])
+    assert len(imageio.mimread(out)) == frame          # every frame before it is kept
+
+
+def test_ctrl_c_keeps_a_playable_video(tmp_path):
+    out, stats = tmp_path / "cut.mp4", tmp_path / "s.jsonl"
+    p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--headless",
+                          "--scene", "hanging", "--frames", "5000", "--out", str(out),
+                          "--width", "96", "--height", "64", "--stats", str(stats)],
+                         stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    deadline = time.time() + 120
+    while time.time() < deadline and (not stats.exists() or len(stats.read_text().splitlines()) < 5):
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=60)[1]
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "interrupted" in err
+    n = len(imageio.mimread(out))
+    assert n >= 5 and n == len(stats.read_text().splitlines())
+
+
+def test_bench_scene_writes_the_contract_json(run_main, tmp_path):
+    path = tmp_path / "b.json"
+    r = run_main("--bench", "--scene", "hanging", "--frames", "5", "--json", str(path))
+    assert r.returncode == 0, r.stderr
+    row = json.loads(path.read_text())
+    for key in ("scene", "integrator", "arch", "n", "substeps_per_frame", "ms_per_frame"):
+        assert key in row
+    assert row["scene"] == "hanging" and row["ms_per_frame"] > 0 and row["n"] == 24
+    assert "ms per frame" in r.stdout
+
+
+def test_set_overrides_reach_the_simulation(run_main, tmp_path):
+    stats = tmp_path / "s.jsonl"
+    r = run_main("--headless", "--scene", "hanging", "--set", "n=10", "--set", "substeps=8",
+                 "--frames", "3", "--out", str(tmp_path / "a.gif"), "--width", "64",
+                 "--height", "48", "--stats", str(stats))
+    assert r.returncode == 0, r.stderr
+    rows = [json.loads(x) for x in stats.read_text().splitlines()]
+    assert rows[0]["particles"] == 100
+    assert rows[-1]["t"] == pytest.approx(2 / 60)      # substeps=8 derives dt = 1/480

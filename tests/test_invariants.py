@@ -1,0 +1,113 @@
+"""Invariants on real scenes: no particle inside a collider, strain under Provot's limit,
+finite state, determinism."""
+import numpy as np
+import pytest
+
+import scenes
+from cloth import Cloth, Sphere
+from cloth.script import DragScript
+from helpers import small
+
+
+def test_drape_never_puts_a_particle_inside_the_ball():
+    sc = scenes.load("drape")            # the full 128 x 128 example configuration
+    c = Cloth(sc)
+    touched = False
+    for _ in range(30):                  # the cloth reaches the ball after about 15 frames
+        c.step()
+        assert c.penetration() <= 1e-6
+        d = np.linalg.norm(c.positions(), axis=1)
+        touched |= bool((d < 0.3 + 1e-3).any())
+    assert touched, "the cloth never reached the ball: the test would prove nothing"
+
+
+def test_sphere_and_ground_hold_a_fast_cloth():
+    sc = small(scenes.load("drape"), n=24, mass=24.0 ** 2, ground=-0.4, thickness=0.002)
+    c = Cloth(sc)
+    c.v.fill(-4.0)                       # thrown down at 7 m/s (all three components -4)
+    for _ in range(60):
+        c.step()
+        assert c.penetration() <= 1e-6
+    assert c.positions()[:, 1].min() >= -0.4
+
+
+@pytest.mark.parametrize("frames", [30])
+def test_strain_limit_holds_in_hanging(frames):
+    sc = scenes.load("hanging")
+    c = Cloth(sc)
+    worst = 0.0
+    for _ in range(frames):
+        c.step()
+        worst = max(worst, c.spring_strains(families=(0, 1)).max())
+    # no structural or shear spring longer than the limit by more than 1 %
+    assert (1 + worst) <= (1 + sc.strain_limit) * 1.01
+    assert worst > 0.05, "the cloth never stretched: the limit was not exercised"
+
+
+def test_without_strain_limit_the_same_cloth_stretches_further():
+    base = scenes.load("hanging")
+    free = small(base, strain_limit=0.0)
+    a, b = Cloth(base), Cloth(free)
+    for _ in range(30):
+        a.step()
+        b.step()
+    assert b.spring_strains((0, 1)).max() > a.spring_strains((0, 1)).max() + 0.02
+
+
+@pytest.mark.parametrize("name", scenes.ORDER)
+def test_every_scene_stays_finite_and_plays_its_script(name):
+    sc = scenes.load(name)
+    if sc.n > 32:
+        sc = small(sc, n=32, mass=sc.mass * (32 / sc.n) ** 2)
+    c = Cloth(sc)
+    script = DragScript(c, sc.drags)
+    for _ in range(40):
+        script.before_frame()
+        c.step()
+    st = c.stats()
+    assert st["finite"] and np.isfinite(c.positions()).all()
+    assert st["penetration"] <= 1e-6
+
+
+def test_simulation_is_deterministic():
+    sc = scenes.load("tear")
+    runs = []
+    for _ in range(2):
+        c = Cloth(sc)
+        script = DragScript(c, sc.drags)
+        for _ in range(30):
+            script.before_frame()
+            c.step()
+        runs.append(c.positions().copy())
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_grabbed_particle_follows_target_and_keeps_release_velocity():
+    sc = small(scenes.load("hanging"), n=12)
+    c = Cloth(sc)
+    p = c.particle_at(1.0, 1.0)
+    assert c.grab(p)
+    target = c.positions()[p] + np.array([0.1, 0.2, 0.0])
+    c.drag_to(target)
+    c.step()
+    assert np.allclose(c.positions()[p], target, atol=1e-6)
+    c.release(velocity=(0.0, 3.0, 0.0))
+    assert c.w[p] > 0 and np.allclose(c.velocities()[p], [0, 3, 0])
+    c.step()
+    assert c.positions()[p][1] > target[1]        # it kept moving up
+
+
+def test_pinned_particle_cannot_be_grabbed():
+    c = Cloth(small(scenes.load("hanging"), n=12))
+    assert not c.grab(c.particle_at(0.0, 0.0))
+
+
+def test_nan_is_detected_in_the_frame_it_appears():
+    from cloth import Unstable
+    c = Cloth(small(scenes.load("hanging"), n=12))
+    c.step()
+    c.x[17] = (float("nan"), 0.0, 0.0)
+    with pytest.raises(Unstable) as e:
+        c.step()
+    assert e.value.frame == 2 and e.value.particle == 17
+    assert "frame 2" in str(e.value) and "particle 17" in str(e.value)
