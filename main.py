@@ -42,8 +42,8 @@ def parse(argv):
     p.add_argument("--arch", default="auto", help="cpu, gpu, cuda or vulkan (default: best)")
     p.add_argument("--renderer", default="auto", help="ggui, software or auto")
     p.add_argument("--fps", type=int, help="video frames a second (default: the scene's)")
-    p.add_argument("--width", type=int, default=640)
-    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--width", type=int, help="pixels (default 640, the app 1024)")
+    p.add_argument("--height", type=int, help="pixels (default 480, the app 768)")
     p.add_argument("--seed", type=int, default=0, help="seed for anything random in a scene")
     a = p.parse_args(argv)
     from cloth.runtime import ARCHES
@@ -55,6 +55,9 @@ def parse(argv):
         fail(f"--frames {a.frames}: expected a whole number from 1 to 1000000")
     if a.fps is not None and not 1 <= a.fps <= 240:
         fail(f"--fps {a.fps}: expected 1 to 240")
+    window = not (a.headless or a.bench or a.list_scenes)
+    a.width = a.width or (1024 if window else 640)
+    a.height = a.height or (768 if window else 480)
     for name in ("width", "height"):
         v = getattr(a, name)
         if not 16 <= v <= 8192:

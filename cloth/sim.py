@@ -472,7 +472,8 @@ def nonfinite(s, real: ti.template()):
     away under fast math. A sum is non-finite if any term is (or if it overflows)."""
     r = False
     if ti.static(real == ti.f64):
-        r = (ti.bit_cast(s, ti.i64) & 0x7FF0000000000000) == 0x7FF0000000000000
+        e = ti.i64(0x7FF0000000000000)
+        r = (ti.bit_cast(s, ti.i64) & e) == e
     else:
         r = (ti.bit_cast(s, ti.i32) & 0x7F800000) == 0x7F800000
     return r

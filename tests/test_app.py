@@ -1,0 +1,87 @@
+"""The real window: under Xvfb with the software Vulkan driver, open the app, drag the cloth
+with xdotool, quit with Escape, and read from --stats that the cloth was pulled."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import scenes
+from conftest import ROOT
+from ui import camera as cam_mod
+from ui import render
+
+pytestmark = pytest.mark.skipif(
+    not (shutil.which("Xvfb") and shutil.which("xdotool")),
+    reason="needs Xvfb and xdotool (apt-get install xvfb xdotool)")
+
+
+@pytest.fixture
+def display():
+    num = 90 + os.getpid() % 9
+    xvfb = subprocess.Popen(["Xvfb", f":{num}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.5)
+    if xvfb.poll() is not None:
+        pytest.skip("Xvfb did not start")
+    yield f":{num}"
+    xvfb.terminate()
+    xvfb.wait()
+
+
+def lines(path):
+    return [json.loads(x) for x in open(path).read().splitlines() if x.strip()] if os.path.exists(path) else []
+
+
+def window_pixel(scene, point, w, h):
+    """Where a world point appears in a w x h window (pixels from the top left)."""
+    vp = cam_mod.view_projection(render.make_camera(scene), w / h)
+    q = np.array([*point, 1.0]) @ vp
+    x, y = q[0] / q[3], q[1] / q[3]
+    return int((x + 1) / 2 * w), int((1 - y) / 2 * h)
+
+
+def test_drag_in_a_real_window_pulls_the_cloth(display, tmp_path):
+    stats = tmp_path / "app.jsonl"
+    env = dict(os.environ, DISPLAY=display)
+    p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--width", "640",
+                          "--height", "480", "--stats", str(stats)], env=env, cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and len(lines(stats)) < 10 and p.poll() is None:
+            time.sleep(0.3)
+        if p.poll() is not None:
+            out, err = p.communicate()
+            if "Vulkan" in err:
+                pytest.skip(f"no Vulkan driver for GGUI: {err.strip().splitlines()[-1]}")
+            pytest.fail(f"the app exited early: {err}")
+        wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"], env=env,
+                             capture_output=True, text=True, timeout=30).stdout.split()[0]
+        sc = scenes.load("tear")
+        bottom = np.asarray(sc.origin) + sc.size * np.asarray(sc.axis_v) + 0.5 * sc.size * np.asarray(sc.axis_u)
+        x, y = window_pixel(sc, bottom + np.array([0, 0.02, 0]), 640, 480)
+        before = lines(stats)[-1]
+        xd = lambda *a: subprocess.run(["xdotool", *a], env=env, timeout=30)  # noqa: E731
+        xd("mousemove", "--window", wid, str(x), str(y))
+        time.sleep(0.3)
+        xd("mousedown", "1")
+        for k in range(1, 16):
+            xd("mousemove", "--window", wid, str(x), str(y + 8 * k))
+            time.sleep(0.08)
+        time.sleep(0.5)
+        pulled = lines(stats)[-1]
+        xd("mouseup", "1")
+        time.sleep(0.5)
+        xd("key", "Escape")
+        p.wait(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, p.stderr.read()
+    assert pulled["max_strain"] > before["max_strain"] + 0.2
+    assert pulled["finite"]

@@ -1,0 +1,48 @@
+"""The predicted stability limit against measured blow-ups."""
+import math
+
+import numpy as np
+import pytest
+
+import scenes
+from cloth import Unstable, grid, stability
+from helpers import spring
+
+
+def blows_up(c, steps=400):
+    """The 0.1 m initial stretch grows tenfold (a spring through its anchor saturates, so
+    growth, not infinity, is the sign), or the state turns non-finite."""
+    try:
+        for _ in range(steps):
+            c.step()
+            if abs(np.linalg.norm(c.x[1] - c.x[0]) - 1.0) > 1.0:
+                return True
+    except Unstable:
+        return True
+    return False
+
+
+def test_single_spring_limit_is_two_over_omega():
+    k, m = 100.0, 1.0
+    c = spring(k, m, 0.01)
+    h = stability.max_stable_dt(c.top, c.scene)
+    assert h == pytest.approx(2 / math.sqrt(k / m), rel=1e-3)
+    assert not blows_up(spring(k, m, 0.97 * h))
+    assert blows_up(spring(k, m, 1.05 * h))
+
+
+def test_damping_lowers_the_limit_as_predicted():
+    k, m, kd = 100.0, 1.0, 2.0
+    c = spring(k, m, 0.01, kd=kd)
+    h = stability.max_stable_dt(c.top, c.scene)
+    w, g = math.sqrt(k / m), kd / m
+    assert h == pytest.approx((math.sqrt(g * g + 4 * w * w) - g) / (w * w), rel=1e-3)
+    assert h < 2 / w
+    assert not blows_up(spring(k, m, 0.97 * h, kd=kd))
+    assert blows_up(spring(k, m, 1.05 * h, kd=kd))
+
+
+@pytest.mark.parametrize("name", scenes.ORDER)
+def test_shipped_scenes_run_inside_their_predicted_limit(name):
+    sc = scenes.load(name)
+    assert sc.dt < stability.max_stable_dt(grid.grid(sc), sc)
