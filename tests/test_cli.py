@@ -77,7 +77,8 @@ def test_ctrl_c_keeps_a_playable_video(tmp_path):
     assert p.returncode == 130, err
     assert "Traceback" not in err and "interrupted" in err
     n = len(imageio.mimread(out))
-    assert n >= 5 and n == len(stats.read_text().splitlines())
+    rows = len(stats.read_text().splitlines())
+    assert n >= 5 and rows <= n <= rows + 1      # the signal may land between the two writes
 
 
 def test_bench_scene_writes_the_contract_json(run_main, tmp_path):
