@@ -51,12 +51,12 @@ def bench_scene(sc, arch, frames=60, json_path=None, compare_example=False, seed
     ms = statistics.median(times)
     row = {"scene": sc.name, "integrator": sc.integrator, "arch": arch, "n": sc.n,
            "substeps_per_frame": sc.substeps, "ms_per_frame": ms, "frames": frames,
-           "particles": cl.capacity, "springs": cl.spring_count,
+           "particles": cl.particle_count, "springs": cl.spring_count,
            "ms_per_frame_p10_p90": [float(np.percentile(times, 10)), float(np.percentile(times, 90))],
            "machine": machine()}
     print(f"{sc.name}: {ms:.2f} ms per frame (median of {frames}; 10-90%: "
           f"{row['ms_per_frame_p10_p90'][0]:.2f}-{row['ms_per_frame_p10_p90'][1]:.2f}), "
-          f"{sc.substeps} substeps, {cl.capacity} particles, {cl.spring_count} springs, arch={arch}",
+          f"{sc.substeps} substeps, {cl.particle_count} particles, {cl.spring_count} springs, arch={arch}",
           file=out)
     if compare_example:
         if sc.name != "drape":

@@ -34,8 +34,9 @@ class Box:
 class Drag:
     """A scripted drag: at time `start` grab the particle nearest grid coordinate `grab`
     (u, v in [0, 1]), move it by `offset` (m) at constant speed until `end`, then release
-    (or hold, with release=False)."""
+    (or hold, with release=False). Particles within `radius` (m) are held with it."""
     grab: tuple = (0.5, 0.5)
+    radius: float = 0.0
     start: float = 0.0
     end: float = 1.0
     offset: tuple = (0.0, 0.0, 0.0)
@@ -66,6 +67,8 @@ class Scene:
     strain_limit: float = 0.1   # Provot's critical deformation rate; 0 switches it off
     strain_iters: int = 4
     tear_strain: float = 0.0    # strain at which a spring breaks; 0 switches tearing off
+    tear_max_per_step: int = 8  # breaks a substep at most, worst first
+    tear_capacity: float = 0.5  # spare particle slots for split vertices, as a fraction
     # placement: grid point (i, j) sits at origin + i*h*axis_u + j*h*axis_v, h = size/(n-1)
     origin: tuple = (-0.5, 1.0, 0.0)
     axis_u: tuple = (1.0, 0.0, 0.0)
@@ -205,6 +208,8 @@ PARAMS = {
     "strain_limit": Param(float, 0, 10, help="Provot's limit on stretch, 0.1 = 10 %; 0 = off"),
     "strain_iters": Param(int, 0, 1000, help="strain-limiting sweeps per substep"),
     "tear_strain": Param(float, 0, 100, help="strain at which a spring breaks; 0 = off"),
+    "tear_max_per_step": Param(int, 1, 100000, help="spring breaks a substep at most"),
+    "tear_capacity": Param(float, 0, 10, help="spare particles for tearing, fraction of n^2"),
     "friction": Param(float, 0, 10, help="Coulomb friction against colliders"),
     "thickness": Param(float, 0, 1, help="collision margin (m)"),
     "jitter": Param(float, 0, 100, help="random offset of the cloth at start (m)"),

@@ -17,7 +17,7 @@ class DragScript:
                 continue
             if self.active is None and t >= d.start:
                 p = c.particle_at(*d.grab)
-                if c.grab(p):
+                if c.grab(p, d.radius):
                     self.active, self.start_pos = k, np.array(c.x[p], float)
                 else:
                     self.done.add(k)

@@ -47,6 +47,7 @@ class Features:
     ground: bool
     spheres: int
     boxes: int
+    tearing: bool
 
     @classmethod
     def of(cls, scene):
@@ -54,7 +55,7 @@ class Features:
                    drag=scene.drag > 0, quadratic_drag=scene.drag_model == "quadratic",
                    strain_limit=scene.strain_limit > 0 and scene.strain_iters > 0,
                    ground=scene.ground is not None, spheres=len(scene.spheres),
-                   boxes=len(scene.boxes))
+                   boxes=len(scene.boxes), tearing=scene.tear_strain > 0)
 
 
 @ti.data_oriented
@@ -68,9 +69,13 @@ class Cloth:
         top = topology if topology is not None else grid_mod.grid(scene, np.random.default_rng(seed))
         self.top = top
         self.features = Features.of(scene)
-        P, S, T = len(top.rest), len(top.springs), len(top.triangles)
-        self.capacity, self.spring_count, self.triangle_count = P, S, T
-        vec3 = ti.types.vector(3, real)
+        P0, S0, T = len(top.rest), len(top.springs), len(top.triangles)
+        self.particle_count, self.spring_count, self.triangle_count = P0, S0, T
+        # Tearing adds particles (split vertices) and springs (twins along a new boundary)
+        # into spare slots allocated here, once.
+        spare = scene.tear_capacity if self.features.tearing else 0.0
+        P, S = P0 + int(np.ceil(spare * P0)), S0 + int(np.ceil(spare * S0))
+        self.capacity, self.spring_capacity = P, S
 
         # State that changes every step (SoA): positions (m), velocities (m/s), forces (N).
         self.x = ti.Vector.field(3, real, P)
@@ -83,6 +88,7 @@ class Cloth:
 
         # Springs: ends, rest length (m), family; `alive` lets tearing cut them.
         Sf = max(1, S)
+        self.live_springs = ti.field(ti.i32, ())
         self.spring_a = ti.field(ti.i32, Sf)
         self.spring_b = ti.field(ti.i32, Sf)
         self.spring_L = ti.field(real, Sf)
@@ -94,8 +100,8 @@ class Cloth:
         self.colour_count = len(top.colours)
 
         # Per-particle adjacency, for gathers without float atomics (deterministic).
-        deg = np.bincount(top.springs.ravel(), minlength=P) if S else np.zeros(P, int)
-        self.max_springs = max(1, int(deg.max()) if P else 1)
+        deg = np.bincount(top.springs.ravel(), minlength=P) if S0 else np.zeros(P, int)
+        self.max_springs = max(1, int(deg.max()) if P else 1) + (4 if spare else 0)
         self.adj = ti.field(ti.i32, (P, self.max_springs))      # 2*spring + end, -1 empty
         tdeg = np.bincount(top.triangles.ravel(), minlength=P) if T else np.zeros(P, int)
         self.max_tris = max(1, int(tdeg.max()) if T else 1)
@@ -114,7 +120,9 @@ class Cloth:
         self.integrator = ti.field(ti.i32, ())
         self.strain_limit = ti.field(real, ())
         self.friction = ti.field(real, ())
-        self.grabbed = ti.field(ti.i32, ())
+        self.grabbed = ti.field(ti.i32, ())            # the particle under the hand, or -1
+        self.held = ti.field(ti.i32, P)                # 1: moved by the hand (w = 0)
+        self.hold_offset = ti.Vector.field(3, real, P) # from the hand's goal (m)
         self.grab_goal = ti.Vector.field(3, real, ())
         self.bad = ti.field(ti.i32, ())
 
@@ -130,7 +138,13 @@ class Cloth:
         self.render_n = ti.Vector.field(3, ti.f32, P)
         self.render_color = ti.Vector.field(3, ti.f32, P)
         self.base_color = ti.Vector.field(3, ti.f32, P)
-        self._vec3 = vec3
+
+        if self.features.tearing:       # candidates of find_overstrained, one substep's worth
+            self.candidate_capacity = 4096
+            self.cand = ti.field(ti.i32, self.candidate_capacity)
+            self.cand_strain = ti.field(real, self.candidate_capacity)
+            self.n_cand = ti.field(ti.i32, ())
+            self.tear_strain = ti.field(real, ())
         cpu = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self.serial_heavy = cpu and P < PARALLEL_MIN_HEAVY
         self.serial_light = cpu and max(P, S) < PARALLEL_MIN_LIGHT
@@ -140,19 +154,20 @@ class Cloth:
     # ---------------------------------------------------------------- set-up
     def reset(self):
         top, sc = self.top, self.scene
-        P = self.capacity
-        self.x.from_numpy(top.rest.astype(self._np_real))
+        P, S, real = self.capacity, self.spring_capacity, self._np_real
+        self.x.from_numpy(_pad(top.rest, P).astype(real))
         self.v.fill(0)
         self.f.fill(0)
-        self.m.from_numpy(top.mass.astype(self._np_real))
-        self.w.from_numpy(np.where(top.pinned, 0.0, 1.0 / top.mass).astype(self._np_real))
-        self.live_particles[None] = P
+        self.m.from_numpy(_pad(top.mass, P).astype(real))
+        self.w.from_numpy(_pad(np.where(top.pinned, 0.0, 1.0 / top.mass), P).astype(real))
+        self.live_particles[None] = self.particle_count
+        self.live_springs[None] = self.spring_count
         if self.spring_count:
-            self.spring_a.from_numpy(top.springs[:, 0].copy())
-            self.spring_b.from_numpy(top.springs[:, 1].copy())
-            self.spring_L.from_numpy(top.rest_length.astype(self._np_real))
-            self.spring_family.from_numpy(top.family)
-            self.spring_alive.fill(1)
+            self.spring_a.from_numpy(_pad(top.springs[:, 0], S).astype(np.int32))
+            self.spring_b.from_numpy(_pad(top.springs[:, 1], S).astype(np.int32))
+            self.spring_L.from_numpy(_pad(top.rest_length, S).astype(real))
+            self.spring_family.from_numpy(_pad(top.family, S).astype(np.int32))
+            self.spring_alive.from_numpy(_pad(np.ones(self.spring_count, np.int32), S))
         for c, (b, e) in enumerate(top.colours):
             self.colour_begin[c], self.colour_end[c] = b, e
         self.adj.from_numpy(_adjacency(top.springs, P, self.max_springs, encode_end=True))
@@ -165,11 +180,17 @@ class Cloth:
             self.box_lo[i] = [c - sc.thickness for c in b.lo]
             self.box_hi[i] = [c + sc.thickness for c in b.hi]
         self.ground_y[None] = (sc.ground or 0.0) + sc.thickness
-        self.base_color.from_numpy(_checker(top))
+        self.base_color.from_numpy(_pad(_checker(top), P))
         self.grabbed[None] = NO_PARTICLE
+        self.held.fill(0)
+        self.held_ids, self._held_w = [], []
         self.set_params(sc)
         self.frame = 0
         self.time = 0.0
+        self.topology_version = 0
+        if self.features.tearing:
+            from .tearing import Tearing
+            self.tearing = Tearing(self)
 
     @property
     def _np_real(self):
@@ -188,6 +209,8 @@ class Cloth:
         self.integrator[None] = INTEGRATOR_IDS[sc.integrator]
         self.strain_limit[None] = sc.strain_limit
         self.friction[None] = sc.friction
+        if self.features.tearing:
+            self.tear_strain[None] = sc.tear_strain
 
     # ---------------------------------------------------------------- kernels
     @ti.kernel
@@ -231,10 +254,9 @@ class Cloth:
     @ti.kernel
     def integrate(self):
         """Explicit Euler (seed eq. 7: x advances with the old v) or symplectic Euler (v first,
-        x with the new v). A grabbed particle moves to its goal (kinematic, w = 0)."""
+        x with the new v). Held particles move with the hand (kinematic, w = 0)."""
         h = self.dt[None]
         explicit = self.integrator[None] == EXPLICIT
-        g = self.grabbed[None]
         ti.loop_config(serialize=self.serial_light)
         for p in range(self.live_particles[None]):
             xp, vp = self.x[p], self.v[p]
@@ -245,8 +267,8 @@ class Cloth:
                 else:
                     vp = vp + h * a
                     xp = xp + h * vp
-            elif p == g:
-                goal = self.grab_goal[None]
+            elif self.held[p]:
+                goal = self.grab_goal[None] + self.hold_offset[p]
                 xp, vp = goal, (goal - xp) / h
             self.x[p], self.v[p] = xp, vp
             if ti.static(self.features.strain_limit):
@@ -266,6 +288,33 @@ class Cloth:
                     dc = strain_correction(self.x[a], self.x[b], wa, wb, self.spring_L[s], tau)
                     self.x[a] += wa * dc
                     self.x[b] -= wb * dc
+        if ti.static(self.features.tearing):
+            # twins made by tearing belong to no colour: one serial pass
+            ti.loop_config(serialize=True)
+            for s in range(self.spring_count, self.live_springs[None]):
+                if self.spring_alive[s] and self.spring_family[s] != 2:
+                    a, b = self.spring_a[s], self.spring_b[s]
+                    wa, wb = self.w[a], self.w[b]
+                    dc = strain_correction(self.x[a], self.x[b], wa, wb, self.spring_L[s], tau)
+                    self.x[a] += wa * dc
+                    self.x[b] -= wb * dc
+
+    @ti.kernel
+    def find_overstrained(self) -> ti.i32:
+        """Structural and shear springs stretched past tear_strain, measured after integration
+        and before Provot's limit pulls them back (the strain the dynamics asked for)."""
+        self.n_cand[None] = 0
+        eps = self.tear_strain[None]
+        ti.loop_config(serialize=self.serial_light)
+        for s in range(self.live_springs[None]):
+            if self.spring_alive[s] and self.spring_family[s] != 2:
+                L = self.spring_L[s]
+                e = (self.x[self.spring_a[s]] - self.x[self.spring_b[s]]).norm() / L - 1.0
+                if e > eps:
+                    k = ti.atomic_add(self.n_cand[None], 1)
+                    if k < self.candidate_capacity:
+                        self.cand[k], self.cand_strain[k] = s, e
+        return self.n_cand[None]
 
     @ti.kernel
     def correct_velocities(self):
@@ -344,6 +393,10 @@ class Cloth:
             self.compute_normals()
         self.accumulate_forces()
         self.integrate()
+        if f.tearing:
+            n = self.find_overstrained()
+            if n:
+                self.tearing.process(n)
         if f.strain_limit:
             for _ in range(self.params.strain_iters):
                 self.limit_strain()
@@ -377,31 +430,39 @@ class Cloth:
         hit = np.nonzero((self.top.grid_ij[:, 0] == i) & (self.top.grid_ij[:, 1] == j))[0]
         return int(hit[0])
 
-    def grab(self, p):
-        """Hold particle p kinematically (zero inverse mass) until release()."""
+    def grab(self, p, radius=0.0):
+        """Hold particle p, and every free particle within `radius` (m) of it, kinematically
+        (zero inverse mass) until release(); a pinned particle cannot be grabbed."""
         if self.grabbed[None] >= 0:
             self.release()
-        if self.w[p] == 0:      # pinned: cannot be grabbed
+        if self.w[p] == 0:
             return False
-        self._grab_w = self.w[p]
+        x = self.positions()
+        w = self.w.to_numpy()[: len(x)]
+        near = np.nonzero((np.linalg.norm(x - x[p], axis=1) <= radius) & (w > 0))[0]
+        ids = [int(p)] + [int(q) for q in near if q != p]
+        self.held_ids, self._held_w = ids, [float(w[q]) for q in ids]
+        for q in ids:
+            self.w[q], self.held[q] = 0.0, 1
+            self.hold_offset[q] = (x[q] - x[p]).tolist()
         self.grabbed[None] = p
-        self.w[p] = 0.0
-        self._grab_from = self._grab_to = np.array(self.x[p], float)
+        self._grab_from = self._grab_to = x[p].astype(float)
         return True
 
     def drag_to(self, target):
-        """Move the held particle to target over the next frame's substeps."""
+        """Move the hand to target over the next frame's substeps."""
         if self.grabbed[None] >= 0:
             self._grab_to = np.asarray(target, float)
 
     def release(self, velocity=None):
-        """Let go; the particle keeps the given (mouse) velocity, or the one it was moved with."""
-        p = self.grabbed[None]
-        if p < 0:
+        """Let go; held particles keep the given (mouse) velocity, or the one they moved with."""
+        if self.grabbed[None] < 0:
             return
-        self.w[p] = self._grab_w
-        if velocity is not None:
-            self.v[p] = velocity
+        for q, wq in zip(self.held_ids, self._held_w):
+            self.w[q], self.held[q] = wq, 0
+            if velocity is not None:
+                self.v[q] = velocity
+        self.held_ids, self._held_w = [], []
         self.grabbed[None] = NO_PARTICLE
 
     # ---------------------------------------------------------------- views and stats
@@ -413,7 +474,7 @@ class Cloth:
 
     def spring_strains(self, families=(0, 1, 2)):
         x = self.positions().astype(np.float64)
-        S = self.spring_count
+        S = self.live_springs[None]
         a, b = self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S]
         L = self.spring_L.to_numpy()[:S].astype(np.float64)
         keep = (self.spring_alive.to_numpy()[:S] == 1) & np.isin(self.spring_family.to_numpy()[:S], families)
@@ -426,7 +487,7 @@ class Cloth:
         x = self.positions().astype(np.float64)
         v = self.velocities().astype(np.float64)
         m = self.m.to_numpy()[: len(x)].astype(np.float64)
-        S = self.spring_count
+        S = self.live_springs[None]
         a, b = self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S]
         alive = self.spring_alive.to_numpy()[:S] == 1
         L = self.spring_L.to_numpy()[:S].astype(np.float64)
@@ -441,7 +502,7 @@ class Cloth:
             "t": self.time,
             "particles": int(len(x)),
             "springs": int(alive.sum()),
-            "torn": int((~alive).sum()),
+            "torn": self.tearing.breaks if self.features.tearing else 0,
             "max_strain": float(strain[alive].max()) if alive.any() else 0.0,
             "mean_strain": float(strain[alive].mean()) if alive.any() else 0.0,
             "kinetic_energy": float(0.5 * np.sum(m * np.sum(v * v, axis=1))),
@@ -477,6 +538,14 @@ def nonfinite(s, real: ti.template()):
     else:
         r = (ti.bit_cast(s, ti.i32) & 0x7F800000) == 0x7F800000
     return r
+
+
+def _pad(a, n):
+    """a with zero rows appended up to n rows (spare capacity)."""
+    a = np.asarray(a)
+    out = np.zeros((n,) + a.shape[1:], a.dtype)
+    out[: len(a)] = a
+    return out
 
 
 def _adjacency(elements, count, width, encode_end):

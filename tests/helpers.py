@@ -35,3 +35,45 @@ def energy_of_spring(c, k, m):
     x, v = c.positions().astype(np.float64), c.velocities().astype(np.float64)
     ext = np.linalg.norm(x[1] - x[0]) - 1.0
     return 0.5 * k * ext ** 2 + 0.5 * m * float(v[1] @ v[1])
+
+
+def mesh_problems(c):
+    """Every invariant of a torn mesh, as a list of what is broken (empty when sound)."""
+    from collections import Counter
+    from cloth.grid import BEND
+    t = c.tearing
+    probs = []
+    live = c.live_particles[None]
+    tri = c.tri.to_numpy().reshape(-1, 3)
+    if tri.max() >= live or tri.min() < 0:
+        probs.append("triangle refers to a dead particle")
+    edges = Counter(tuple(sorted((int(a), int(b)))) for tr in tri for a, b in ((tr[0], tr[1]), (tr[1], tr[2]), (tr[2], tr[0])))
+    if any(k > 2 for k in edges.values()):
+        probs.append(f"edge in more than two triangles: {[e for e, k in edges.items() if k > 2][:3]}")
+    for u in range(live):
+        if len(t.fans(u)) > 1 and not t.pinned[u] and u not in c.held_ids:
+            probs.append(f"bow-tie at {u}")
+            break
+    S = c.live_springs[None]
+    a, b = c.spring_a.to_numpy()[:S], c.spring_b.to_numpy()[:S]
+    alive = c.spring_alive.to_numpy()[:S] == 1
+    if (a[alive] >= live).any() or (b[alive] >= live).any():
+        probs.append("spring joins a dead particle")
+    for s in np.nonzero(alive)[0]:
+        if not t.valid(s):
+            probs.append(f"spring {s} ({'bend' if t.family[s] == BEND else 'in-plane'}) spans a gap")
+            break
+    tv = c.vt.to_numpy()
+    for u in range(live):
+        mine = set(tv[u][tv[u] >= 0])
+        if mine != set(np.nonzero((tri == u).any(1))[0]):
+            probs.append(f"triangle list of {u} is stale")
+            break
+    adj = c.adj.to_numpy()
+    for u in range(live):
+        codes = set(adj[u][adj[u] >= 0])
+        want = {2 * s for s in np.nonzero(alive & (a == u))[0]} | {2 * s + 1 for s in np.nonzero(alive & (b == u))[0]}
+        if codes != want:
+            probs.append(f"spring list of {u} is stale")
+            break
+    return probs

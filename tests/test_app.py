@@ -70,7 +70,7 @@ def test_drag_in_a_real_window_pulls_the_cloth(display, tmp_path):
         xd("mousemove", "--window", wid, str(x), str(y))
         time.sleep(0.3)
         xd("mousedown", "1")
-        for k in range(1, 16):
+        for k in range(1, 26):
             xd("mousemove", "--window", wid, str(x), str(y + 8 * k))
             time.sleep(0.08)
         time.sleep(0.5)
@@ -83,5 +83,6 @@ def test_drag_in_a_real_window_pulls_the_cloth(display, tmp_path):
         if p.poll() is None:
             p.kill()
     assert p.returncode == 0, p.stderr.read()
-    assert pulled["max_strain"] > before["max_strain"] + 0.2
+    assert before["torn"] == 0
+    assert pulled["torn"] > 0, "the drag did not tear the cloth"     # the tear scene tears
     assert pulled["finite"]

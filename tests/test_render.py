@@ -70,20 +70,22 @@ def test_camera_moves_the_picture(swung):
     assert (cloth_mask(a) ^ cloth_mask(b)).mean() > 0.02
 
 
-def test_strain_colours_mark_the_stretched_spot():
-    sc = scenes.load("tear")
+def test_strain_colours_go_from_blue_at_rest_to_red_when_pulled():
+    from helpers import small
+    sc = small(scenes.load("tear"), tear_strain=0.0, gravity=0.0)   # stretch without tearing
     c = Cloth(sc)
+    fr = render.Frame(c)
+    fr.update(strain_colors=True)
+    red = lambda: c.render_color.to_numpy()[:, 0] - c.render_color.to_numpy()[:, 2]  # noqa: E731
+    assert red().max() < -0.5                        # unstretched: all blue
     script = DragScript(c, sc.drags)
     for _ in range(70):
         script.before_frame()
         c.step()
-    fr = render.Frame(c)
     fr.update(strain_colors=True)
-    col = c.render_color.to_numpy()
-    red = col[:, 0] - col[:, 2]
-    grabbed = c.particle_at(0.5, 1.0)
-    top = c.particle_at(0.1, 0.05)
-    assert red[grabbed] > red[top]
+    assert (red() > 0).mean() > 0.2                  # the pulled sheet turns red
+    fr.update(strain_colors=False)
+    assert np.allclose(c.render_color.to_numpy(), c.base_color.to_numpy())
 
 
 @pytest.mark.parametrize("ext", ["mp4", "gif"])

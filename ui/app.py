@@ -98,7 +98,7 @@ class App:
             origin, direction = cam_mod.cursor_ray(self.camera, self.aspect(), cur)
             if self.grab is None:
                 p = cam_mod.pick_particle(c.positions(), origin, direction, 1.5 * c.scene.spacing)
-                if p is not None and c.grab(p):
+                if p is not None and c.grab(p, 1.5 * c.scene.spacing):
                     anchor = c.positions()[p].astype(float)
                     self.grab = {"anchor": anchor, "normal": -direction, "target": anchor,
                                  "prev": anchor}

@@ -79,6 +79,7 @@ class Frame:
             self.col.from_numpy(np.concatenate([zeros, st[2]]))
         self.static_idx = None if st is None else (st[3] + self.nc).ravel().astype(np.int32)
         self.update_indices()
+        self.version = cloth.topology_version
 
     def update_indices(self):
         """Cloth triangles, then static ones (call again when tearing changes the cloth's)."""
@@ -93,6 +94,9 @@ class Frame:
 
     def update(self, strain_colors=False):
         c = self.cloth
+        if c.topology_version != self.version:      # tearing re-pointed triangles
+            self.update_indices()
+            self.version = c.topology_version
         c.compute_normals()
         c.update_render(int(strain_colors), float(c.params.tear_strain or 0.3))
         self.copy_cloth(c.live_particles[None], c.render_x, c.render_n, c.render_color)

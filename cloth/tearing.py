@@ -1,0 +1,280 @@
+"""Tearing by vertex splitting (Souza et al. 2014; seed section 5, figure 1).
+
+A structural or shear spring whose strain passes `tear_strain` (measured after integration,
+before Provot's limit pulls it back) makes one of its end particles split: the plane through
+that particle with the spring's direction as normal sorts its triangles by centroid; the
+duplicate takes the far side, with the springs that side's triangles hold. Then any vertex
+whose triangles form two fans joined only at it (a bow-tie) is separated, and springs that
+would span the new gap are cut: a structural or shear spring lives while its ends share a
+triangle or face each other across a quad's diagonal, a bend spring while a structural spring
+pair still joins its ends through a middle particle.
+
+The kernel `find_overstrained` runs every substep; the topology edit runs here, on numpy
+mirrors of the mesh, only in substeps where a spring is over the threshold, and pushes the
+changed arrays back to the fields. Nothing is compacted: split particles go to spare slots.
+"""
+import sys
+
+import numpy as np
+
+from .grid import BEND, STRUCTURAL
+
+
+class Tearing:
+    def __init__(self, cloth):
+        c = self.cloth = cloth
+        top = c.top
+        P, S = len(top.rest), len(top.springs)
+        self.count, self.springs = P, S
+        self.capacity, self.spring_capacity = c.capacity, c.spring_capacity
+        self.ends = np.zeros((self.spring_capacity, 2), np.int32)
+        self.ends[:S] = top.springs
+        self.family = np.zeros(self.spring_capacity, np.int32)
+        self.family[:S] = top.family
+        self.L = np.zeros(self.spring_capacity)
+        self.L[:S] = top.rest_length
+        self.alive = np.zeros(self.spring_capacity, bool)
+        self.alive[:S] = True
+        self.tri = top.triangles.copy()
+        self.mass = np.zeros(self.capacity)
+        self.mass[:P] = top.mass
+        self.pinned = np.zeros(self.capacity, bool)
+        self.pinned[:P] = top.pinned
+        self.adj = c.adj.to_numpy()
+        self.vt = c.vt.to_numpy()
+        self.color = c.base_color.to_numpy()
+        self.full_warned = False
+        self.held = set()
+        self.reserve = min(8, max(1, (self.capacity - P) // 4))
+        self.breaks = 0             # springs that passed tear_strain and split a vertex
+        self.max_per_step = c.scene.tear_max_per_step
+
+    # ------------------------------------------------------------ per substep
+    def process(self, n_candidates):
+        """Break up to tear_max_per_step of the candidate springs, worst first."""
+        c = self.cloth
+        n = min(n_candidates, c.candidate_capacity)
+        cand = c.cand.to_numpy()[:n]
+        strain = c.cand_strain.to_numpy()[:n]
+        order = np.lexsort((cand, -strain))      # worst first; ties by index (deterministic)
+        x, v = c.x.to_numpy(), c.v.to_numpy()
+        self.held = set(c.held_ids)
+        breaks = 0
+        for k in order:
+            if breaks >= self.max_per_step:
+                break
+            if not self.room():
+                if not self.full_warned:
+                    print(f"tearing stopped: all {self.capacity} particle slots are used "
+                          f"(raise --set tear_capacity)", file=sys.stderr)
+                    self.full_warned = True
+                break
+            s = int(cand[k])
+            if self.alive[s] and self.break_spring(s, x, v):
+                breaks += 1
+                self.breaks += 1
+        if breaks:
+            self.push(x, v)
+        return breaks
+
+    def room(self):
+        """Slots are kept in reserve so that a split can always finish its bow-ties."""
+        return self.count + self.reserve < self.capacity
+
+    def break_spring(self, s, x, v):
+        """Split an end of spring s with the plane normal to it; the end with the larger fan
+        first, never a pinned or held particle."""
+        a, b = (int(e) for e in self.ends[s])
+        ends = sorted([(a, b), (b, a)], key=lambda e: -self.fan_size(e[0]))
+        for vtx, other in ends:
+            if self.pinned[vtx] or vtx in self.held:
+                continue
+            if self.split(vtx, x[other] - x[vtx], x, v):
+                return True
+        return False
+
+    # ------------------------------------------------------------ the split
+    def split(self, u, normal, x, v):
+        tris = self.tris_of(u)
+        n = normal / max(np.linalg.norm(normal), 1e-12)
+        side = [float((x[self.tri[t]].mean(0) - x[u]) @ n) > 0 for t in tris]
+        plus = [t for t, s in zip(tris, side) if s]
+        if not plus or len(plus) == len(tris):
+            return False            # all triangles on one side: nothing to cut
+        affected = self.separate(u, [plus], x, v, lambda q: float((x[q] - x[u]) @ n) > 0)
+        self.fix_bowties(affected, x, v)
+        return True
+
+    def separate(self, u, groups, x, v, far_side=lambda q: False):
+        """Give each triangle group its own copy of u (u's mass shared equally, velocity
+        copied). A spring goes with the copy whose triangles hold its other end; one whose
+        other end both sides hold (an edge on the new boundary) gets a twin; one held by no
+        triangle (bend, the quad's other diagonal) follows `far_side`, then must stay valid."""
+        groups = groups[: self.capacity - self.count]      # when slots run out, fewer copies
+        share = self.mass[u] / (len(groups) + 1)
+        self.mass[u] = share
+        copies = []
+        for group in groups:
+            w = self.count
+            self.count += 1
+            x[w], v[w], self.mass[w], self.color[w] = x[u], v[u], share, self.color[u]
+            for t in group:
+                self.tri[t][self.tri[t] == u] = w
+                self.remove(self.vt, u, t)
+                self.add(self.vt, w, t)
+            copies.append(w)
+        stay = self.verts_of(self.tris_of(u))
+        held = [self.verts_of(self.tris_of(w)) for w in copies]
+        for code in list(self.adj[u][self.adj[u] >= 0]):
+            s, e = code >> 1, code & 1
+            q = int(self.ends[s][1 - e])
+            holders = [w for w, verts in zip(copies, held) if q in verts]
+            if q in stay:
+                for w in holders:
+                    self.duplicate(s, e, w)
+            elif holders:
+                self.repoint(s, e, holders[0])
+                for w in holders[1:]:
+                    self.duplicate(s, e, w)
+            elif copies and far_side(q):
+                self.repoint(s, e, copies[0])
+        affected = {u, *copies} | stay
+        for verts in held:
+            affected |= verts
+        return affected
+
+    def fix_bowties(self, affected, x, v):
+        """Separate every vertex whose triangles form more than one fan (Souza et al. 2014),
+        then cut the springs around them that no longer hold."""
+        todo, checked = sorted(affected), set()
+        while todo:
+            u = todo.pop()
+            checked.add(u)
+            if self.pinned[u] or u in self.held or self.count >= self.capacity:
+                continue
+            fans = self.fans(u)
+            if len(fans) > 1:       # separating u can break the fans of its neighbours too
+                todo.extend(sorted(self.separate(u, fans[1:], x, v)))
+        for u in sorted(checked):
+            for code in list(self.adj[u][self.adj[u] >= 0]):
+                if not self.valid(code >> 1):
+                    self.cut(code >> 1)
+
+    # ------------------------------------------------------------ mesh queries
+    def tris_of(self, u):
+        row = self.vt[u]
+        return [int(t) for t in row[row >= 0]]
+
+    def verts_of(self, tris):
+        return {int(q) for t in tris for q in self.tri[t]}
+
+    def fan_size(self, u):
+        return int((self.vt[u] >= 0).sum())
+
+    def fans(self, u):
+        """Triangles around u grouped into fans: two are joined when they share an edge at u."""
+        tris = self.tris_of(u)
+        parent = {t: t for t in tris}
+
+        def root(t):
+            while parent[t] != t:
+                t = parent[t]
+            return t
+        for i, t1 in enumerate(tris):
+            for t2 in tris[i + 1:]:
+                if len(set(self.tri[t1]) & set(self.tri[t2])) >= 2:
+                    parent[root(t1)] = root(t2)
+        groups = {}
+        for t in tris:
+            groups.setdefault(root(t), []).append(t)
+        return sorted(groups.values(), key=lambda g: (-len(g), min(g)))
+
+    def neighbours(self, u, family):
+        out = set()
+        for code in self.adj[u][self.adj[u] >= 0]:
+            s, e = code >> 1, code & 1
+            if self.alive[s] and self.family[s] == family:
+                out.add(int(self.ends[s][1 - e]))
+        return out
+
+    def valid(self, s):
+        if not self.alive[s]:
+            return True
+        a, b = (int(e) for e in self.ends[s])
+        if self.family[s] == BEND:
+            return bool(self.neighbours(a, STRUCTURAL) & self.neighbours(b, STRUCTURAL))
+        ta, tb = self.tris_of(a), self.tris_of(b)
+        if set(ta) & set(tb):
+            return True
+        for t1 in ta:           # opposite corners of two triangles sharing an edge (a quad)
+            e1 = set(self.tri[t1]) - {a}
+            if any(set(self.tri[t2]) - {b} == e1 for t2 in tb):
+                return True
+        return False
+
+    # ------------------------------------------------------------ edits
+    @staticmethod
+    def remove(table, u, code):
+        row = table[u]
+        keep = row[(row >= 0) & (row != code)]
+        row[:] = -1
+        row[: len(keep)] = keep
+
+    @staticmethod
+    def add(table, u, code):
+        row = table[u]
+        free = np.nonzero(row < 0)[0]
+        if len(free) == 0:
+            return False
+        row[free[0]] = code
+        return True
+
+    def repoint(self, s, e, w):
+        u = int(self.ends[s][e])
+        self.remove(self.adj, u, 2 * s + e)
+        self.ends[s][e] = w
+        self.add(self.adj, w, 2 * s + e)
+
+    def duplicate(self, s, e, w):
+        """A copy of spring s with end e at w (a boundary edge seen from both sides)."""
+        if self.springs >= self.spring_capacity:
+            return
+        q = int(self.ends[s][1 - e])
+        d = self.springs
+        ends = [0, 0]
+        ends[e], ends[1 - e] = w, q
+        if not self.add(self.adj, q, 2 * d + (1 - e)):
+            return
+        self.springs += 1
+        self.ends[d], self.family[d], self.L[d], self.alive[d] = ends, self.family[s], self.L[s], True
+        self.add(self.adj, w, 2 * d + e)
+
+    def cut(self, s):
+        self.alive[s] = False
+        for e in (0, 1):
+            self.remove(self.adj, int(self.ends[s][e]), 2 * s + e)
+
+    # ------------------------------------------------------------ back to the fields
+    def push(self, x, v):
+        c = self.cloth
+        c.x.from_numpy(x)
+        c.v.from_numpy(v)
+        if c.x_pre is not None:     # splits happen right after integrate, where x_pre == x
+            c.x_pre.from_numpy(x)
+        real = c._np_real
+        c.m.from_numpy(self.mass.astype(real))
+        w = np.where(self.pinned | (self.mass <= 0), 0.0, 1.0 / np.maximum(self.mass, 1e-300))
+        w[sorted(self.held)] = 0.0          # held by the hand (their masses never change)
+        c.w.from_numpy(w.astype(real))
+        c.tri.from_numpy(self.tri.ravel().astype(np.int32))
+        c.vt.from_numpy(self.vt)
+        c.adj.from_numpy(self.adj)
+        c.spring_a.from_numpy(self.ends[:, 0].copy())
+        c.spring_b.from_numpy(self.ends[:, 1].copy())
+        c.spring_L.from_numpy(self.L.astype(real))
+        c.spring_family.from_numpy(self.family)
+        c.spring_alive.from_numpy(self.alive.astype(np.int32))
+        c.base_color.from_numpy(self.color)
+        c.live_particles[None] = self.count
+        c.live_springs[None] = self.springs
+        c.topology_version += 1

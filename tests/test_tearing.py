@@ -1,0 +1,139 @@
+"""Tearing by vertex splitting: the threshold, the mesh after many tears, the picture."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+import scenes
+from cloth import Cloth
+from cloth.script import DragScript
+from helpers import QUIET, mesh_problems, small
+from ui import render
+
+
+def sheet(n=3, **kw):
+    """A vertical sheet with no forces, to stretch by hand."""
+    base = scenes.load("tear")
+    return small(base, n=n, pinned_edges=(), drags=(), ground=None, dt=1e-9, substeps=1,
+                 **{**QUIET, "ks": 10.0, "ks_shear": 1.0, **kw})
+
+
+@pytest.mark.parametrize("stretch,breaks", [(0.29, False), (0.31, True)])
+def test_a_spring_breaks_just_above_the_threshold_and_not_below(stretch, breaks):
+    sc = sheet(tear_strain=0.3)
+    c = Cloth(sc)
+    h = sc.spacing
+    p = c.particle_at(0, 0)
+    c.x[p] = c.x[p] - np.array(sc.axis_u) * stretch * h     # (0,0)-(1,0) now at this strain
+    c.step()
+    assert (c.live_particles[None] > 9) == breaks
+    assert (c.stats()["torn"] > 0) == breaks
+    assert mesh_problems(c) == []
+
+
+def test_a_seeded_storm_of_tears_keeps_the_mesh_sound():
+    sc = sheet(n=14, tear_strain=0.3, tear_capacity=1.0)
+    c = Cloth(sc)
+    t = c.tearing
+    rng = np.random.default_rng(7)
+    x = c.x.to_numpy() + rng.normal(0, 0.2 * sc.spacing, (c.capacity, 3)).astype(np.float32)
+    v = c.v.to_numpy()
+    t.held = set()
+    mass0 = t.mass.sum()
+    splits = 0
+    for _ in range(300):
+        s = int(rng.integers(0, c.spring_count))
+        if t.alive[s] and t.family[s] != 2 and t.room():
+            splits += t.break_spring(s, x, v)
+    t.push(x, v)
+    assert splits > 60
+    assert mesh_problems(c) == []
+    assert c.live_particles[None] <= c.capacity
+    assert t.mass[: t.count].sum() == pytest.approx(mass0, rel=1e-12)
+    assert np.isclose(c.m.to_numpy()[: t.count].sum(), mass0, rtol=1e-5)
+    c.set_params(dataclasses.replace(sc, gravity=9.81, dt=1 / 60 / 40, substeps=40))
+    for _ in range(10):
+        c.step()
+    assert c.stats()["finite"]
+    assert mesh_problems(c) == []
+
+
+def test_the_tear_scene_tears_under_its_scripted_drag():
+    sc = scenes.load("tear")
+    c = Cloth(sc)
+    script = DragScript(c, sc.drags)
+    torn = []
+    for _ in range(110):
+        script.before_frame()
+        c.step()
+        torn.append(c.stats()["torn"])
+    assert torn[20] == 0 and torn[-1] > 10
+    assert all(b >= a for a, b in zip(torn, torn[1:]))        # torn springs only accumulate
+    assert mesh_problems(c) == []
+    assert c.stats()["finite"]
+    pinned = np.nonzero(c.top.pinned)[0]
+    assert np.array_equal(c.positions()[pinned], c.top.rest[pinned].astype(np.float32))
+
+
+def test_when_spare_slots_run_out_tearing_stops_once_and_the_run_goes_on(capsys):
+    sc = dataclasses.replace(scenes.load("tear"), tear_capacity=0.005).validate()
+    c = Cloth(sc)
+    script = DragScript(c, sc.drags)
+    for _ in range(110):
+        script.before_frame()
+        c.step()
+    err = capsys.readouterr().err
+    assert err.count("tearing stopped") == 1
+    assert c.capacity - c.tearing.reserve <= c.live_particles[None] <= c.capacity
+    assert c.stats()["finite"] and mesh_problems(c) == []
+
+
+def test_a_scene_without_tearing_has_no_tearing_work():
+    c = Cloth(scenes.load("hanging"))
+    assert not c.features.tearing and not hasattr(c, "tearing")
+    assert c.capacity == c.particle_count
+
+
+def cut_across(c, row):
+    """Split every particle of grid row `row` with a vertical-normal plane (a horizontal cut),
+    then move everything below the cut 6 cm down."""
+    t = c.tearing
+    x, v = c.x.to_numpy(), c.v.to_numpy()
+    t.held = set()
+    n = c.scene.n
+    for i in range(n):
+        p = c.particle_at(i / (n - 1), row / (n - 1))
+        t.split(p, np.array([0.0, 1.0, 0.0]), x, v)
+    t.push(x, v)
+    below = np.zeros(c.live_particles[None], bool)
+    tri = c.tri.to_numpy().reshape(-1, 3)
+    cent = x[tri].mean(1)
+    low = tri[cent[:, 1] < x[c.particle_at(0.5, row / (n - 1))][1]]
+    below[np.unique(low)] = True
+    x[: len(below)][below] -= np.array([0.0, 0.06, 0.0], np.float32)
+    c.x.from_numpy(x)
+
+
+@pytest.mark.parametrize("which", ["software", "ggui"])
+def test_background_shows_through_a_tear(which):
+    sc = small(scenes.load("tear"), n=16, ground=None, drags=())
+    c = Cloth(sc)
+    fr = render.Frame(c)
+    fr.update()
+    try:
+        r = (render.SoftwareRenderer if which == "software" else render.GGUIRenderer)(fr, 200, 150)
+    except RuntimeError as e:
+        pytest.skip(f"GGUI needs a Vulkan driver: {e}")
+    cam = render.make_camera(sc)
+    whole = r.render(cam)
+    cut_across(c, 8)
+    assert mesh_problems(c) == []
+    fr.update()
+    torn = r.render(cam)
+    bg = np.array(render.BACKGROUND) * 255
+    is_bg = lambda img: np.abs(img.astype(float) - bg).sum(-1) < 20  # noqa: E731
+    opened = is_bg(torn) & ~is_bg(whole)          # background where cloth was
+    rows = np.nonzero(opened.sum(1) > 40)[0]
+    assert len(rows) >= 3, "no band of background through the cut"
+    cloth_rows = np.nonzero((~is_bg(torn)).sum(1) > 40)[0]
+    assert cloth_rows.min() < rows.min() and cloth_rows.max() > rows.max()   # cloth both sides
