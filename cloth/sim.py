@@ -240,15 +240,15 @@ class Cloth:
                     fp += drag_force(mp, vp, self.drag[None], self.features.quadratic_drag)
                 if ti.static(self.features.wind):
                     fp += wind_force(self.normal[p], vp, self.wind[None], self.wind_coeff[None])
-                for k in range(ti.static(self.max_springs)):
+                for k in range(self.max_springs):      # lists are packed: -1 ends them
                     e = self.adj[p, k]
-                    if e >= 0:
-                        s = e >> 1
-                        if self.spring_alive[s]:
-                            q = self.spring_b[s] if (e & 1) == 0 else self.spring_a[s]
-                            L = self.spring_L[s]
-                            ks = self.k_family[None][self.spring_family[s]] / ti.max(L, 1e-12)
-                            fp += spring_force(xp, self.x[q], vp, self.v[q], ks, self.kd[None], L)
+                    if e < 0:
+                        break
+                    s = e >> 1
+                    q = self.spring_b[s] if (e & 1) == 0 else self.spring_a[s]
+                    L = self.spring_L[s]
+                    ks = self.k_family[None][self.spring_family[s]] / ti.max(L, 1e-12)
+                    fp += spring_force(xp, self.x[q], vp, self.v[q], ks, self.kd[None], L)
                 self.f[p] = fp
 
     @ti.kernel

@@ -1,0 +1,60 @@
+"""What tearing costs, measured in one process (python tools/bench_tearing.py):
+1. a frame with tearing off against tearing on with nothing tearing (hanging, n = 64);
+2. the frames of the tear scene's scripted rip: the slowest ones, with how many breaks."""
+import dataclasses
+import os
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import cloth  # noqa: E402,F401
+from cloth.runtime import init  # noqa: E402
+
+init("cpu")
+import taichi as ti  # noqa: E402
+
+import scenes  # noqa: E402
+from cloth import Cloth  # noqa: E402
+from cloth.bench import time_frames  # noqa: E402
+from cloth.script import DragScript  # noqa: E402
+from cloth import grid, stability  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def main(frames=40, rounds=3):
+    base = dataclasses.replace(scenes.load("hanging"), n=64).validate()
+    h = stability.max_stable_dt(grid.grid(base), base)
+    base = base.with_overrides([f"substeps={int(np.ceil(base.frame_time / (0.8 * h)))}"])
+    off, on = base, dataclasses.replace(base, tear_strain=5.0).validate()   # 500 %: never tears
+    med = {"off": [], "on": []}
+    for _ in range(rounds):            # interleaved, so drift on a shared machine hits both
+        for name, sc in (("off", off), ("on", on)):
+            med[name].append(statistics.median(time_frames(Cloth(sc), frames)))
+    a, b = statistics.median(med["off"]), statistics.median(med["on"])
+    print(f"hanging 64x64, {base.substeps} substeps: tearing off {a:.2f} ms/frame, on but "
+          f"nothing tearing {b:.2f} ms/frame: x{b / a:.3f} (medians of {rounds} x {frames} frames)")
+
+    sc = scenes.load("tear")
+    c = Cloth(sc)
+    script = DragScript(c, sc.drags)
+    rows = []
+    for _ in range(130):
+        script.before_frame()
+        before = c.tearing.breaks
+        t0 = time.perf_counter()
+        c.step()
+        ti.sync()
+        rows.append((1e3 * (time.perf_counter() - t0), c.tearing.breaks - before, c.frame))
+    rows = rows[3:]                    # the first frames compile the kernels
+    quiet = statistics.median(ms for ms, k, _ in rows if k == 0)
+    worst = sorted(rows, reverse=True)[:3]
+    print(f"tear scene 32x32, {sc.substeps} substeps: frames without a break {quiet:.2f} ms "
+          f"(median); slowest frames: " + ", ".join(f"frame {f}: {ms:.1f} ms with {k} breaks"
+                                                   for ms, k, f in worst))
+    print(f"most breaks in one frame: {max(k for _, k, _ in rows)} (cap {sc.tear_max_per_step} "
+          f"a substep); total {c.tearing.breaks} breaks, {c.live_particles[None]} particles")
+
+
+if __name__ == "__main__":
+    main()
