@@ -301,8 +301,8 @@ class Cloth:
 
     @ti.kernel
     def find_overstrained(self) -> ti.i32:
-        """Structural and shear springs stretched past tear_strain, measured after integration
-        and before Provot's limit pulls them back (the strain the dynamics asked for)."""
+        """Structural and shear springs still stretched past tear_strain at the end of the
+        substep: Provot's limit could not pull them back, so they are overloaded."""
         self.n_cand[None] = 0
         eps = self.tear_strain[None]
         ti.loop_config(serialize=self.serial_light)
@@ -393,16 +393,16 @@ class Cloth:
             self.compute_normals()
         self.accumulate_forces()
         self.integrate()
-        if f.tearing:
-            n = self.find_overstrained()
-            if n:
-                self.tearing.process(n)
         if f.strain_limit:
             for _ in range(self.params.strain_iters):
                 self.limit_strain()
             self.correct_velocities()
         if f.ground or f.spheres or f.boxes:
             self.collide()
+        if f.tearing:
+            n = self.find_overstrained()
+            if n:
+                self.tearing.process(n)
 
     def step(self):
         """Advance one frame (substeps x dt). Raises Unstable in the frame the state turns

@@ -1,7 +1,8 @@
 """Tearing by vertex splitting (Souza et al. 2014; seed section 5, figure 1).
 
-A structural or shear spring whose strain passes `tear_strain` (measured after integration,
-before Provot's limit pulls it back) makes one of its end particles split: the plane through
+A structural or shear spring whose strain is still above `tear_strain` at the end of a
+substep (after Provot's limit has done its sweeps: the load it could not take) makes one of
+its end particles split: the plane through
 that particle with the spring's direction as normal sorts its triangles by centroid; the
 duplicate takes the far side, with the springs that side's triangles hold. Then any vertex
 whose triangles form two fans joined only at it (a bow-tie) is separated, and springs that
@@ -45,22 +46,29 @@ class Tearing:
         self.color = c.base_color.to_numpy()
         self.full_warned = False
         self.held = set()
+        self.stuck, self.substep = {}, 0
         self.reserve = min(8, max(1, (self.capacity - P) // 4))
         self.breaks = 0             # springs that passed tear_strain and split a vertex
         self.max_per_step = c.scene.tear_max_per_step
 
     # ------------------------------------------------------------ per substep
     def process(self, n_candidates):
-        """Break up to tear_max_per_step of the candidate springs, worst first."""
+        """Break up to tear_max_per_step of the candidate springs, worst first. A spring that
+        could not split (its free end has all triangles on one side, or both ends are held)
+        waits RETRY substeps before it is tried again, so it costs little meanwhile."""
         c = self.cloth
+        self.substep += 1
         n = min(n_candidates, c.candidate_capacity)
         cand = c.cand.to_numpy()[:n]
         strain = c.cand_strain.to_numpy()[:n]
-        order = np.lexsort((cand, -strain))      # worst first; ties by index (deterministic)
+        fresh = [k for k in np.lexsort((cand, -strain))      # worst first; ties by index
+                 if self.stuck.get(int(cand[k]), -self.RETRY) <= self.substep - self.RETRY]
+        if not fresh:
+            return 0
         x, v = c.x.to_numpy(), c.v.to_numpy()
         self.held = set(c.held_ids)
         breaks = 0
-        for k in order:
+        for k in fresh:
             if breaks >= self.max_per_step:
                 break
             if not self.room():
@@ -70,12 +78,18 @@ class Tearing:
                     self.full_warned = True
                 break
             s = int(cand[k])
-            if self.alive[s] and self.break_spring(s, x, v):
+            if not self.alive[s]:
+                continue
+            if self.break_spring(s, x, v):
                 breaks += 1
                 self.breaks += 1
+            else:
+                self.stuck[s] = self.substep
         if breaks:
             self.push(x, v)
         return breaks
+
+    RETRY = 40
 
     def room(self):
         """Slots are kept in reserve so that a split can always finish its bow-ties."""
@@ -259,8 +273,6 @@ class Tearing:
         c = self.cloth
         c.x.from_numpy(x)
         c.v.from_numpy(v)
-        if c.x_pre is not None:     # splits happen right after integrate, where x_pre == x
-            c.x_pre.from_numpy(x)
         real = c._np_real
         c.m.from_numpy(self.mass.astype(real))
         w = np.where(self.pinned | (self.mass <= 0), 0.0, 1.0 / np.maximum(self.mass, 1e-300))
