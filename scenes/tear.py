@@ -4,7 +4,7 @@ from cloth import Drag, Scene
 # and pulls it down and towards the viewer (headless runs replay this drag).
 SCENE = Scene(
     name="tear",
-    summary="a sheet hung by its top edge, pulled hard at the bottom middle (drag it yourself)",
+    summary="a sheet hung by its top edge, ripped by a hand at the bottom middle (drag it yourself)",
     n=32, size=1.0, mass=0.4,
     ks=30.0, ks_shear=6.0, ks_bend=0.5, kd=0.01, drag=0.1,
     dt=1 / 60 / 40, substeps=40, strain_limit=0.1, strain_iters=4, tear_strain=0.3, tear_max_per_step=4,
