@@ -45,6 +45,10 @@ def parse(argv):
     p.add_argument("--width", type=int, help="pixels (default 640, the app 1024)")
     p.add_argument("--height", type=int, help="pixels (default 480, the app 768)")
     p.add_argument("--seed", type=int, default=0, help="seed for anything random in a scene")
+    p.add_argument("--record-input", metavar="FILE",
+                   help="the app: save every input event with its frame, for --replay")
+    p.add_argument("--replay", metavar="FILE",
+                   help="with --headless: replay an input recording into the video")
     a = p.parse_args(argv)
     from cloth.runtime import ARCHES
     if a.arch not in ARCHES:
@@ -62,6 +66,12 @@ def parse(argv):
         v = getattr(a, name)
         if not 16 <= v <= 8192:
             fail(f"--{name} {v}: expected 16 to 8192 pixels")
+    if a.replay and not a.headless:
+        fail("--replay plays a recording into a video: add --headless --out FILE")
+    if a.record_input and (a.headless or a.bench):
+        fail("--record-input records the app's input: use it without --headless or --bench")
+    if a.record_input and not os.path.isdir(os.path.dirname(os.path.abspath(a.record_input))):
+        fail(f"--record-input {a.record_input}: its folder does not exist")
     if a.headless:
         if not a.out:
             fail("--headless needs --out FILE (.mp4 or .gif)")
@@ -83,8 +93,8 @@ def load_scene(a):
     from cloth import SceneError
     try:
         sc = scenes.load(a.scene)
-        sets = list(a.set) + ([f"fps={a.fps}"] if a.fps else [])
-        return sc.with_overrides(sets) if sets else sc
+        a.effective_sets = list(a.set) + ([f"fps={a.fps}"] if a.fps else [])
+        return sc.with_overrides(a.effective_sets) if a.effective_sets else sc
     except SceneError as e:
         fail(str(e))
 
@@ -97,6 +107,10 @@ def main(argv=None):
         for sc in scenes.all_scenes():
             print(f"{sc.name:<10} {sc.summary}")
         return 0
+    replay = None
+    if a.replay:
+        replay = read_replay(a.replay)
+        a.scene, a.set = replay[0].get("scene", a.scene), list(replay[0].get("sets", [])) + a.set
     sc = load_scene(a)
     from cloth import grid, stability
     warning = stability.advice(grid.grid(sc), sc)
@@ -115,22 +129,49 @@ def main(argv=None):
         return bench.bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
                                  compare_example=a.compare_example, seed=a.seed)
     if a.headless:
-        return run_headless(a, sc)
+        return run_headless(a, sc, replay)
     from ui import app
-    return app.run(sc, a)
+    return app.run(sc, a, a.effective_sets)
 
 
-def run_headless(a, sc):
+def run_headless(a, sc, replay=None):
     from cloth import Cloth
     from ui import record, render
-    cl = Cloth(sc, seed=a.seed)
-    fr = render.Frame(cl)
-    try:
-        r = render.make_renderer(fr, a.width, a.height, a.renderer)
-    except render.RendererUnavailable as e:
-        fail(str(e))
-    return record.record(cl, fr, r, render.make_camera(sc), a.frames or 120, a.out,
+    frames = a.frames or 120
+    if replay:
+        import scenes
+        from cloth.session import Session
+        head, events = replay
+        sess = Session(sc, seed=head.get("seed", 0), interactive=head.get("interactive", True),
+                       loader=scenes.load)
+        driver = record.ReplayDriver(sess, events)
+        frames = a.frames or head.get("frames", 0) + 1
+    else:
+        driver = record.ScriptDriver(Cloth(sc, seed=a.seed))
+    said = []
+
+    def make_view(cloth):
+        """A Frame and renderer for this cloth (again after a replayed reset or scene switch);
+        the log names the renderer once."""
+        fr = render.Frame(cloth)
+        try:
+            r = render.make_renderer(fr, a.width, a.height, a.renderer,
+                                     log=open(os.devnull, "w") if said else sys.stderr)
+        except render.RendererUnavailable as e:
+            fail(str(e))
+        said.append(r.name)
+        return fr, r
+    return record.record(driver, make_view, render.make_camera(sc), frames, a.out,
                          a.fps or sc.fps, a.stats)
+
+
+def read_replay(path):
+    from cloth import SceneError
+    from cloth.session import Session
+    try:
+        return Session.read(path)
+    except SceneError as e:
+        fail(str(e))
 
 
 if __name__ == "__main__":

@@ -50,12 +50,14 @@ class Features:
     tearing: bool
 
     @classmethod
-    def of(cls, scene):
-        return cls(wind=any(c != 0 for c in scene.wind) and scene.wind_coeff > 0,
+    def of(cls, scene, interactive=False):
+        """interactive: the app compiles wind and tearing into every scene, so that their
+        sliders act at once; a value of 0 then skips the work at run time."""
+        return cls(wind=interactive or (any(c != 0 for c in scene.wind) and scene.wind_coeff > 0),
                    drag=scene.drag > 0, quadratic_drag=scene.drag_model == "quadratic",
                    strain_limit=scene.strain_limit > 0 and scene.strain_iters > 0,
                    ground=scene.ground is not None, spheres=len(scene.spheres),
-                   boxes=len(scene.boxes), tearing=scene.tear_strain > 0)
+                   boxes=len(scene.boxes), tearing=interactive or scene.tear_strain > 0)
 
 
 @ti.data_oriented
@@ -63,12 +65,13 @@ class Cloth:
     """A cloth built from a scene (or any Topology). API: step(), grab/drag/release,
     stats(), read-only numpy views (positions(), velocities()), render fields."""
 
-    def __init__(self, scene, topology=None, real=ti.f32, seed=0):
+    def __init__(self, scene, topology=None, real=ti.f32, seed=0, interactive=False):
         self.scene = scene
         self.real = real
         top = topology if topology is not None else grid_mod.grid(scene, np.random.default_rng(seed))
         self.top = top
-        self.features = Features.of(scene)
+        self.interactive = interactive
+        self.features = Features.of(scene, interactive)
         P0, S0, T = len(top.rest), len(top.springs), len(top.triangles)
         self.particle_count, self.spring_count, self.triangle_count = P0, S0, T
         # Tearing adds particles (split vertices) and springs (twins along a new boundary)
@@ -116,6 +119,7 @@ class Cloth:
         self.gravity = ti.Vector.field(3, real, ())
         self.wind = ti.Vector.field(3, real, ())
         self.wind_coeff = ti.field(real, ())
+        self.wind_on = ti.field(ti.i32, ())
         self.dt = ti.field(real, ())
         self.integrator = ti.field(ti.i32, ())
         self.strain_limit = ti.field(real, ())
@@ -125,6 +129,7 @@ class Cloth:
         self.hold_offset = ti.Vector.field(3, real, P) # from the hand's goal (m)
         self.grab_goal = ti.Vector.field(3, real, ())
         self.bad = ti.field(ti.i32, ())
+        self.pick_key = ti.field(ti.i64, ())
 
         f = self.features
         self.sphere_c = ti.Vector.field(3, real, max(1, f.spheres))
@@ -205,6 +210,8 @@ class Cloth:
         self.gravity[None] = (0.0, -sc.gravity, 0.0)
         self.wind[None] = sc.wind
         self.wind_coeff[None] = sc.wind_coeff
+        self._wind_on = bool(any(c != 0 for c in sc.wind) and sc.wind_coeff > 0)
+        self.wind_on[None] = int(self._wind_on)
         self.dt[None] = sc.dt
         self.integrator[None] = INTEGRATOR_IDS[sc.integrator]
         self.strain_limit[None] = sc.strain_limit
@@ -239,7 +246,8 @@ class Cloth:
                 if ti.static(self.features.drag):
                     fp += drag_force(mp, vp, self.drag[None], self.features.quadratic_drag)
                 if ti.static(self.features.wind):
-                    fp += wind_force(self.normal[p], vp, self.wind[None], self.wind_coeff[None])
+                    if self.wind_on[None]:
+                        fp += wind_force(self.normal[p], vp, self.wind[None], self.wind_coeff[None])
                 for k in range(self.max_springs):      # lists are packed: -1 ends them
                     e = self.adj[p, k]
                     if e < 0:
@@ -386,10 +394,46 @@ class Cloth:
                 c = (1.0 - r) * ti.Vector([0.2, 0.45, 0.95]) + r * ti.Vector([0.95, 0.15, 0.1])
             self.render_color[p] = c
 
+    @ti.kernel
+    def pick_triangle(self, o: ti.types.vector(3, ti.f32), d: ti.types.vector(3, ti.f32)) -> ti.i64:
+        """Nearest triangle hit by the ray o + t d (Moeller-Trumbore), as a key
+        (distance bits << 32 | triangle), the largest i64 on a miss. Packing the distance in the
+        high bits lets atomic_min pick the nearest hit whatever the thread order."""
+        self.pick_key[None] = ti.i64(0x7FFFFFFFFFFFFFFF)
+        for t in range(self.triangle_count):
+            a = ti.cast(self.x[self.tri[3 * t]], ti.f32)
+            e1 = ti.cast(self.x[self.tri[3 * t + 1]], ti.f32) - a
+            e2 = ti.cast(self.x[self.tri[3 * t + 2]], ti.f32) - a
+            pv = d.cross(e2)
+            det = e1.dot(pv)
+            if ti.abs(det) > 1e-12:
+                tv = o - a
+                u = tv.dot(pv) / det
+                qv = tv.cross(e1)
+                v = d.dot(qv) / det
+                dist = e2.dot(qv) / det
+                if u >= 0 and v >= 0 and u + v <= 1 and 0 < dist < 1000.0:
+                    q = ti.cast(dist / 1000.0 * 2147483647.0, ti.i64)
+                    ti.atomic_min(self.pick_key[None], (q << 32) | ti.cast(t, ti.i64))
+        return self.pick_key[None]
+
+    def pick(self, origin, direction):
+        """The particle under a ray: the vertex nearest the hit point of the nearest triangle
+        hit, or None on a miss."""
+        d = np.asarray(direction, np.float32)
+        key = self.pick_triangle(np.asarray(origin, np.float32), d / np.linalg.norm(d))
+        if key == 0x7FFFFFFFFFFFFFFF:
+            return None
+        t = key & 0xFFFFFFFF
+        verts = self.tri.to_numpy()[3 * t: 3 * t + 3]
+        x = self.x.to_numpy()[verts].astype(np.float64)
+        hit = np.asarray(origin) + ((key >> 32) / 2147483647.0 * 1000.0) * d / np.linalg.norm(d)
+        return int(verts[np.argmin(np.linalg.norm(x - hit, axis=1))])
+
     # ---------------------------------------------------------------- stepping
     def substep(self):
         f = self.features
-        if f.wind:
+        if f.wind and self._wind_on:
             self.compute_normals()
         self.accumulate_forces()
         self.integrate()
@@ -399,7 +443,7 @@ class Cloth:
             self.correct_velocities()
         if f.ground or f.spheres or f.boxes:
             self.collide()
-        if f.tearing:
+        if f.tearing and self.params.tear_strain > 0:
             n = self.find_overstrained()
             if n:
                 self.tearing.process(n)

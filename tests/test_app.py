@@ -45,11 +45,12 @@ def window_pixel(scene, point, w, h):
     return int((x + 1) / 2 * w), int((1 - y) / 2 * h)
 
 
-def test_drag_in_a_real_window_pulls_the_cloth(display, tmp_path):
-    stats = tmp_path / "app.jsonl"
+def test_drag_in_a_real_window_tears_the_cloth_and_replays(display, tmp_path):
+    stats, rec = tmp_path / "app.jsonl", tmp_path / "input.jsonl"
     env = dict(os.environ, DISPLAY=display)
     p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--width", "640",
-                          "--height", "480", "--stats", str(stats)], env=env, cwd=ROOT,
+                          "--height", "480", "--stats", str(stats), "--record-input", str(rec)],
+                         env=env, cwd=ROOT,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.time() + 120
@@ -86,3 +87,15 @@ def test_drag_in_a_real_window_pulls_the_cloth(display, tmp_path):
     assert before["torn"] == 0
     assert pulled["torn"] > 0, "the drag did not tear the cloth"     # the tear scene tears
     assert pulled["finite"]
+
+    # the recorded input replays headless to the same motion, frame by frame
+    out, replayed = tmp_path / "replay.mp4", tmp_path / "replay.jsonl"
+    r = subprocess.run([sys.executable, os.path.join(ROOT, "main.py"), "--headless", "--replay",
+                        str(rec), "--out", str(out), "--stats", str(replayed), "--width", "160",
+                        "--height", "120"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    live, again = lines(stats), lines(replayed)[1:]          # the replay's row 0 is the start
+    assert len(live) == len(again) > 10
+    skip = {"sim_ms", "render_ms"}
+    for a, b in zip(live, again):
+        assert {k: v for k, v in a.items() if k not in skip} == {k: v for k, v in b.items() if k not in skip}

@@ -31,6 +31,10 @@ BAD = [
     (["--width", "7"], "--width 7"),
     (["--headless", "--out", "x.mp4", "--width", "161"], "even"),
     (["--no-such-flag"], "unrecognized"),
+    (["--replay", "x.jsonl"], "--headless"),
+    (["--headless", "--out", "x.mp4", "--replay", "/no/such/input.jsonl"], "cannot read"),
+    (["--headless", "--out", "x.mp4", "--replay", "README.md"], "not an input recording"),
+    (["--headless", "--out", "x.mp4", "--record-input", "in.jsonl"], "--record-input"),
 ]
 
 

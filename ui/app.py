@@ -1,9 +1,9 @@
-"""The interactive window (GGUI): grab the cloth with the left mouse button and pull it;
-right button orbits, shift + right (or middle) pans, Page Up/Down or +/- zoom.
-Keys: space pause, n one frame, r reset, 1-9 scene, s strain colours, w wireframe,
-h hide the panel, Escape quit."""
+"""The interactive window (GGUI). Everything the user does goes through a Session as an input
+event, so that --record-input can save it and --headless --replay can play it back."""
 import dataclasses
 import json
+import math
+import os
 import sys
 import time
 
@@ -11,23 +11,25 @@ import numpy as np
 import taichi as ti
 
 import scenes
-from cloth import Cloth
-from cloth.script import DragScript
-from cloth.sim import Unstable
+from cloth.session import Session
+from cloth.sim import INTEGRATOR_IDS, Unstable
 
 from . import camera as cam_mod
-from . import render
+from . import record, render
 
 KEYS = [("LMB", "grab and pull"), ("RMB", "orbit"), ("shift+RMB / MMB", "pan"),
         ("+ / -", "zoom"), ("space", "pause"), ("n", "one frame"), ("r", "reset"),
         ("1-9", "scene"), ("s", "strain colours"), ("w", "wireframe"), ("h", "hide panel"),
-        ("Esc", "quit")]
-SLIDERS = [("ks", 0.0, 200.0), ("ks_shear", 0.0, 50.0), ("ks_bend", 0.0, 5.0), ("kd", 0.0, 0.2),
-           ("drag", 0.0, 2.0), ("strain_limit", 0.0, 0.5), ("wind_coeff", 0.0, 5.0)]
+        ("v", "record video"), ("Esc", "quit")]
+# (key, lowest, highest) of the panel's sliders; the scene's own value widens the range
+SLIDERS = [("ks", 0.0, 200.0), ("ks_shear", 0.0, 50.0), ("ks_bend", 0.0, 5.0),
+           ("kd", 0.0, 0.2), ("drag", 0.0, 2.0), ("strain_limit", 0.0, 0.5),
+           ("tear_strain", 0.0, 1.0), ("wind_coeff", 0.0, 5.0)]
+GRAB_RADIUS = 1.5           # grid spacings around the picked particle held by the hand
 
 
 class App:
-    def __init__(self, scene, args):
+    def __init__(self, scene, args, sets=()):
         self.args = args
         try:
             self.window = ti.ui.Window(f"Tearcloth - {scene.name}", (args.width, args.height),
@@ -35,20 +37,27 @@ class App:
         except RuntimeError as e:
             raise SystemExit(f"main.py: error: cannot open a window ({e}); on a machine "
                              f"without a display use --headless --out FILE.mp4") from None
+        self.session = Session(scene, seed=args.seed, sets=sets, record=bool(args.record_input),
+                               loader=scenes.load)
         self.stats = open(args.stats, "w") if args.stats else None
-        self.load(scene)
         self.paused, self.strain, self.wire, self.panel = False, False, False, True
         self.fps, self.sim_ms, self.render_ms = 0.0, 0.0, 0.0
+        self.video, self.video_path = None, None
+        self.last_stats = None
+        self.view_for(self.session.cloth)
 
-    def load(self, scene):
-        self.scene = scene
-        self.cloth = Cloth(scene, seed=self.args.seed)
-        self.frame = render.Frame(self.cloth)
+    @property
+    def cloth(self):
+        return self.session.cloth
+
+    def view_for(self, cloth):
+        sc = cloth.scene
+        self.shown = cloth
+        self.frame = render.Frame(cloth)
         self.renderer = render.GGUIRenderer(self.frame, self.args.width, self.args.height,
                                             window=self.window)
-        self.camera = render.make_camera(scene)
-        self.orbit = cam_mod.Orbit(*scene.camera)
-        self.script = DragScript(self.cloth, ())         # the mouse drives the app
+        self.camera = render.make_camera(sc)
+        self.orbit = cam_mod.Orbit(*sc.camera)
         self.grab = None
         self.mouse_prev = None
 
@@ -58,7 +67,7 @@ class App:
         return w / max(h, 1)
 
     def handle_keys(self):
-        w = self.window
+        w, s = self.window, self.session
         for e in w.get_events(ti.ui.PRESS):
             k = e.key
             if k == ti.ui.ESCAPE:
@@ -68,48 +77,52 @@ class App:
             elif k == "n":
                 self.step_once = True
             elif k == "r":
-                self.load(self.scene)
+                s.apply("reset")
             elif k == "s":
                 self.strain = not self.strain
             elif k == "w":
                 self.wire = not self.wire
             elif k == "h":
                 self.panel = not self.panel
+            elif k == "v":
+                self.toggle_video()
             elif k in ("=", "+", ti.ui.UP):
                 self.orbit.zoom(0.9)
             elif k in ("-", ti.ui.DOWN):
                 self.orbit.zoom(1.1)
             elif isinstance(k, str) and k.isdigit() and 1 <= int(k) <= len(scenes.ORDER):
-                self.load(scenes.load(scenes.ORDER[int(k) - 1]))
+                s.apply("scene", name=scenes.ORDER[int(k) - 1])
 
     def handle_mouse(self):
-        w = self.window
+        w, s, c = self.window, self.session, self.cloth
         cur = np.array(w.get_cursor_pos(), float)
         prev = self.mouse_prev if self.mouse_prev is not None else cur
         self.mouse_prev = cur
         d = cur - prev
-        if w.is_pressed(ti.ui.RMB) or w.is_pressed(ti.ui.MMB):
+        if (w.is_pressed(ti.ui.RMB) or w.is_pressed(ti.ui.MMB)) and d.any():
             if w.is_pressed(ti.ui.SHIFT) or w.is_pressed(ti.ui.MMB):
                 self.orbit.pan(d[0], d[1])
             else:
                 self.orbit.rotate(d[0], d[1])
-        c = self.cloth
         if w.is_pressed(ti.ui.LMB):
             origin, direction = cam_mod.cursor_ray(self.camera, self.aspect(), cur)
             if self.grab is None:
-                p = cam_mod.pick_particle(c.positions(), origin, direction, 1.5 * c.scene.spacing)
-                if p is not None and c.grab(p, 1.5 * c.scene.spacing):
+                p = c.pick(origin, direction)
+                if p is not None and s.apply("grab", particle=p,
+                                             radius=GRAB_RADIUS * c.scene.spacing):
                     anchor = c.positions()[p].astype(float)
                     self.grab = {"anchor": anchor, "normal": -direction, "target": anchor,
                                  "prev": anchor}
             else:
                 g = self.grab
-                g["prev"], g["target"] = g["target"], cam_mod.drag_target(
-                    origin, direction, g["anchor"], g["normal"])
-                c.drag_to(g["target"])
+                target = cam_mod.drag_target(origin, direction, g["anchor"], g["normal"])
+                if not np.allclose(target, g["target"]):
+                    g["prev"], g["target"] = g["target"], target
+                    s.apply("drag", target=[float(v) for v in target])
         elif self.grab is not None:
             g = self.grab
-            c.release(velocity=(g["target"] - g["prev"]) / self.scene.frame_time)
+            vel = (g["target"] - g["prev"]) / self.cloth.params.frame_time
+            s.apply("release", velocity=[float(v) for v in vel])
             self.grab = None
 
     # ---------------------------------------------------------------- panel
@@ -118,67 +131,116 @@ class App:
             return
         gui = self.window.get_gui()
         sc = self.cloth.params
-        with gui.sub_window("Tearcloth", 0.01, 0.01, 0.36, 0.66):
-            gui.text(f"scene {sc.name}: {sc.n}x{sc.n}, {sc.integrator}")
+        with gui.sub_window("Tearcloth", 0.01, 0.01, 0.34, 0.8):
+            gui.text(f"scene {sc.name}: {sc.n}x{sc.n}")
             gui.text(f"{self.fps:5.1f} FPS  sim {self.sim_ms:5.1f} ms  render {self.render_ms:5.1f} ms")
             changes = {}
+            for name in INTEGRATOR_IDS:
+                label = ("* " if name == sc.integrator else "  ") + name
+                if gui.button(label) and name != sc.integrator:
+                    changes["integrator"] = name
             for key, lo, hi in SLIDERS:
-                val = getattr(sc, key)
-                new = gui.slider_float(key, float(val), lo, max(hi, float(val)))
+                val = float(getattr(sc, key))
+                new = gui.slider_float(key, val, lo, max(hi, val))
                 if new != val:
                     changes[key] = new
             sub = gui.slider_int("substeps", sc.substeps, 1, max(200, sc.substeps))
             if sub != sc.substeps:
                 changes["substeps"], changes["dt"] = sub, sc.frame_time / sub
-            if gui.button("explicit Euler" if sc.integrator == "symplectic_euler" else "symplectic Euler"):
-                changes["integrator"] = ("explicit_euler" if sc.integrator == "symplectic_euler"
-                                         else "symplectic_euler")
+            gui.text(f"dt = {sc.dt * 1e3:.4f} ms (frame / substeps)")
+            speed = float(np.linalg.norm(sc.wind))
+            heading = math.degrees(math.atan2(sc.wind[2], sc.wind[0])) if speed else 0.0
+            new_speed = gui.slider_float("wind m/s", speed, 0.0, max(20.0, speed))
+            new_heading = gui.slider_float("wind heading", heading, -180.0, 180.0)
+            if new_speed != speed or new_heading != heading:
+                r = math.radians(new_heading)
+                changes["wind"] = [new_speed * math.cos(r), 0.0, new_speed * math.sin(r)]
             if changes:
-                self.cloth.set_params(dataclasses.replace(sc, **changes))
+                if changes.get("tear_strain", sc.tear_strain) > 0 and not self.cloth.features.tearing:
+                    changes.pop("tear_strain")
+                self.session.apply("set", values=changes)
             st = self.last_stats
             if st:
                 gui.text(f"particles {st['particles']}  springs {st['springs']}  torn {st['torn']}")
                 gui.text(f"max strain {st['max_strain']:.3f}")
                 gui.text(f"energy {st['kinetic_energy'] + st['potential_energy']:.4g} J")
-            gui.text("  ".join(f"{k}: {v}" for k, v in KEYS[:6]))
-            gui.text("  ".join(f"{k}: {v}" for k, v in KEYS[6:]))
+            if self.video:
+                gui.text(f"recording {self.video_path}")
+            for i in range(0, len(KEYS), 3):
+                gui.text("  ".join(f"{k}: {v}" for k, v in KEYS[i:i + 3]))
+
+    def toggle_video(self):
+        if self.video:
+            self.video.close()
+            print(f"wrote {self.video_path}", file=sys.stderr)
+            self.video = None
+            return
+        os.makedirs("recordings", exist_ok=True)
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        self.video_path = os.path.join("recordings", f"{self.cloth.scene.name}-{stamp}.mp4")
+        self.video = record.open_writer(self.video_path, self.cloth.scene.fps)
 
     # ---------------------------------------------------------------- loop
     def run(self):
-        w = self.window
-        self.last_stats = None
+        w, s = self.window, self.session
         last = time.perf_counter()
-        code = 0
-        while w.running:
-            self.step_once = False
-            self.handle_keys()
-            self.handle_mouse()
-            t0 = time.perf_counter()
-            if not self.paused or self.step_once:
-                try:
-                    self.cloth.step()
-                except Unstable as e:
-                    print(f"{e}; press r to reset", file=sys.stderr)
-                    self.paused = True
-            t1 = time.perf_counter()
-            self.frame.update(self.strain)
-            self.orbit.apply(self.camera)
-            self.renderer.draw(self.camera, wireframe=self.wire)
-            self.last_stats = self.cloth.stats()
-            self.draw_panel()
-            w.show()
-            t2 = time.perf_counter()
-            self.sim_ms, self.render_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)
-            self.fps = 0.9 * self.fps + 0.1 / max(t2 - last, 1e-6)
-            last = t2
-            if self.stats:
-                row = dict(self.last_stats, sim_ms=self.sim_ms, render_ms=self.render_ms)
-                self.stats.write(json.dumps(row) + "\n")
-                self.stats.flush()
+        orbit_sent = None
+        try:
+            while w.running:
+                self.step_once = False
+                self.handle_keys()
+                if s.cloth is not self.shown:        # reset or another scene
+                    self.view_for(s.cloth)
+                self.handle_mouse()
+                o = self.orbit.to_dict()
+                if o != orbit_sent:
+                    s.apply("camera", orbit=o)
+                    orbit_sent = o
+                t0 = time.perf_counter()
+                stepped = False
+                if not self.paused or self.step_once:
+                    try:
+                        s.step()
+                        stepped = True
+                    except Unstable as e:
+                        print(f"{e}; press r to reset", file=sys.stderr)
+                        self.paused = True
+                t1 = time.perf_counter()
+                self.frame.update(self.strain)
+                self.orbit.apply(self.camera)
+                self.renderer.draw(self.camera, wireframe=self.wire)
+                if stepped or self.last_stats is None:
+                    self.last_stats = self.cloth.stats()
+                if self.video:
+                    self.video.append_data(render._to_rgb8(w.get_image_buffer_as_numpy()))
+                self.draw_panel()
+                w.show()
+                t2 = time.perf_counter()
+                self.sim_ms, self.render_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)
+                self.fps = 0.9 * self.fps + 0.1 / max(t2 - last, 1e-6)
+                last = t2
+                if self.stats and stepped:
+                    row = dict(self.last_stats, sim_ms=self.sim_ms, render_ms=self.render_ms)
+                    self.stats.write(json.dumps(row) + "\n")
+                    self.stats.flush()
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+        finally:
+            self.close()
+        return 0
+
+    def close(self):
+        if self.video:
+            self.video.close()
+            print(f"wrote {self.video_path}", file=sys.stderr)
         if self.stats:
             self.stats.close()
-        return code
+        if self.args.record_input:
+            self.session.save(self.args.record_input)
+            print(f"wrote {self.args.record_input} ({self.session.tick} frames, "
+                  f"{len(self.session.events)} events)", file=sys.stderr)
 
 
-def run(scene, args):
-    return App(scene, args).run()
+def run(scene, args, sets=()):
+    return App(scene, args, sets).run()

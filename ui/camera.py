@@ -72,6 +72,17 @@ class Orbit:
         up = np.cross(right, fwd)
         self.target = self.target - self.distance * (dx * right + dy * up)
 
+    def to_dict(self):
+        return {"yaw": self.yaw, "pitch": self.pitch, "distance": self.distance,
+                "target": [float(c) for c in self.target]}
+
+    @classmethod
+    def from_dict(cls, d):
+        o = cls((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+        o.yaw, o.pitch, o.distance = d["yaw"], d["pitch"], d["distance"]
+        o.target = np.asarray(d["target"], float)
+        return o
+
     def apply(self, camera):
         camera.position(*self.position)
         camera.lookat(*self.target)

@@ -37,21 +37,64 @@ class Progress:
             print(f"recorded {done}/{self.total} frames", file=self.out, flush=True)
 
 
-def record(cloth, frame, renderer, camera, frames, out, fps, stats_path=None, log=sys.stderr):
+class ScriptDriver:
+    """Drives a cloth with its scene's scripted drags."""
+
+    def __init__(self, cloth):
+        self.cloth = cloth
+        self.script = DragScript(cloth, cloth.scene.drags)
+        self.camera_orbit = None
+
+    def before_frame(self):
+        self.script.before_frame()
+
+    def step(self):
+        self.cloth.step()
+
+
+class ReplayDriver:
+    """Drives a Session with recorded input events."""
+
+    def __init__(self, session, events):
+        from cloth.session import Replay
+        self.session, self.replay = session, Replay(session, events)
+
+    @property
+    def cloth(self):
+        return self.session.cloth
+
+    @property
+    def camera_orbit(self):
+        return self.session.orbit
+
+    def before_frame(self):
+        self.replay.before_frame()
+
+    def step(self):
+        self.session.step()
+
+
+def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys.stderr):
     """Write exactly `frames` frames (fewer only when interrupted or unstable); returns the
-    contract's exit code."""
-    script = DragScript(cloth, cloth.scene.drags)
+    contract's exit code. make_view(cloth) -> (Frame, renderer), called again when a replay
+    resets the cloth or switches scene."""
+    from .camera import Orbit
     stats = open(stats_path, "w") if stats_path else None
     writer = open_writer(out, fps)
     progress = Progress(frames, log)
     written, code = 0, EXIT_OK
+    cloth, (frame, renderer) = driver.cloth, make_view(driver.cloth)
     try:
         for k in range(frames):
             t0 = time.perf_counter()
             if k > 0:       # frame 0 shows the initial state
-                script.before_frame()
-                cloth.step()
+                driver.before_frame()
+                driver.step()
             t1 = time.perf_counter()
+            if driver.cloth is not cloth:
+                cloth, (frame, renderer) = driver.cloth, make_view(driver.cloth)
+            if driver.camera_orbit:
+                Orbit.from_dict(driver.camera_orbit).apply(camera)
             frame.update()
             image = renderer.render(camera)
             t2 = time.perf_counter()

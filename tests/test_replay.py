@@ -1,0 +1,58 @@
+"""Input recording and replay without a window: the same events at the same frames give the
+same motion, bit for bit, through resets and parameter changes."""
+import numpy as np
+
+import scenes
+from cloth.session import Replay, Session
+
+
+def drive(session):
+    """A scripted 'user': grab, drag, change a parameter, release, reset, drag again."""
+    c = session.cloth
+    rows = []
+    for k in range(60):
+        if k == 5:
+            p = c.particle_at(0.7, 1.0)
+            session.apply("grab", particle=p, radius=0.05)
+            anchor = c.positions()[p].astype(float)
+        if 5 < k < 35:
+            session.apply("drag", target=(anchor + [0.0, -0.02 * (k - 5), 0.02 * (k - 5)]).tolist())
+        if k == 20:
+            session.apply("set", values={"ks": 25.0, "wind": [2.0, 0.0, 1.0]})
+        if k == 35:
+            session.apply("release", velocity=[0.0, 1.0, 0.0])
+        if k == 45:
+            session.apply("reset")
+            c = session.cloth
+        session.step()
+        rows.append(session.cloth.positions().copy())
+    return rows
+
+
+def test_replay_reproduces_the_live_run(tmp_path):
+    sc = scenes.load("tear")
+    live = Session(sc, record=True, loader=scenes.load)
+    want = drive(live)
+    path = tmp_path / "input.jsonl"
+    live.save(path)
+    head, events = Session.read(path)
+    assert head["frames"] == 60 and head["scene"] == "tear"
+    assert {e["type"] for e in events} >= {"grab", "drag", "set", "release", "reset"}
+
+    again = Session(sc, seed=head["seed"], interactive=head["interactive"], loader=scenes.load)
+    play = Replay(again, events)
+    for k in range(60):
+        play.before_frame()
+        again.step()
+        assert np.array_equal(again.cloth.positions(), want[k]), f"frame {k} differs"
+    assert again.cloth.params.ks == 30.0          # the reset restored the scene's value
+
+
+def test_a_run_without_events_differs_so_the_test_can_fail():
+    sc = scenes.load("tear")
+    live = Session(sc, record=True, loader=scenes.load)
+    want = drive(live)
+    plain = Session(sc, loader=scenes.load)
+    for _ in range(30):
+        plain.step()
+    assert not np.array_equal(plain.cloth.positions(), want[29])
