@@ -131,7 +131,7 @@ class App:
             return
         gui = self.window.get_gui()
         sc = self.cloth.params
-        with gui.sub_window("Tearcloth", 0.01, 0.01, 0.34, 0.8):
+        with gui.sub_window("Tearcloth", 0.005, 0.01, 0.27, 0.74):
             gui.text(f"scene {sc.name}: {sc.n}x{sc.n}")
             gui.text(f"{self.fps:5.1f} FPS  sim {self.sim_ms:5.1f} ms  render {self.render_ms:5.1f} ms")
             changes = {}
