@@ -150,6 +150,14 @@ class Cloth:
             self.cand_strain = ti.field(real, self.candidate_capacity)
             self.n_cand = ti.field(ti.i32, ())
             self.tear_strain = ti.field(real, ())
+        # A grid that cannot tear gathers its springs from fixed offsets (no lists to read),
+        # and without constraints between particles a substep is one pass (advance).
+        self.stencil = _stencil(top, scene) if (topology is None and not self.features.tearing) else None
+        f = self.features
+        self.fused = not (f.strain_limit or f.tearing or f.wind)
+        if self.fused:
+            self.x_b = ti.Vector.field(3, real, P)
+            self.v_b = ti.Vector.field(3, real, P)
         cpu = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self.serial_heavy = cpu and P < PARALLEL_MIN_HEAVY
         self.serial_light = cpu and max(P, S) < PARALLEL_MIN_LIGHT
@@ -234,53 +242,126 @@ class Cloth:
                     acc += (self.x[b] - self.x[a]).cross(self.x[c] - self.x[a]) / 6.0
             self.normal[p] = acc
 
+    # ---- the physics of one particle, shared by the step-by-step kernels and `advance`
+    @ti.func
+    def force_on(self, p, x: ti.template(), v: ti.template()):
+        """F = gravity + drag + wind (seed eq. 3) + springs with dampers (seed eq. 4) on p,
+        read from x, v only: gathered per particle, so thread order does not matter."""
+        xp, vp, mp = x[p], v[p], self.m[p]
+        fp = mp * self.gravity[None]
+        if ti.static(self.features.drag):
+            fp += drag_force(mp, vp, self.drag[None], self.features.quadratic_drag)
+        if ti.static(self.features.wind):
+            if self.wind_on[None]:
+                fp += wind_force(self.normal[p], vp, self.wind[None], self.wind_coeff[None])
+        kd = self.kd[None]
+        if ti.static(self.stencil):
+            # untearable grid: neighbours and rest lengths follow from the grid offsets
+            n = ti.static(self.top.n)
+            i, j = p // n, p % n
+            for o in ti.static(self.stencil):
+                di, dj, fam = ti.static(o[0], o[1], o[2])
+                L = self.real(o[3])     # a typed constant: full precision in a float64 cloth
+                if 0 <= i + di < n and 0 <= j + dj < n:
+                    q = p + di * n + dj
+                    k = self.k_family[None][fam] / L
+                    fp += spring_force(xp, x[q], vp, v[q], k, kd, L)
+        else:
+            for k in range(self.max_springs):      # packed lists: -1 ends them
+                e = self.adj[p, k]
+                if e < 0:
+                    break
+                s = e >> 1
+                q = self.spring_b[s] if (e & 1) == 0 else self.spring_a[s]
+                L = self.spring_L[s]
+                ks = self.k_family[None][self.spring_family[s]] / ti.max(L, 1e-12)
+                fp += spring_force(xp, x[q], vp, v[q], ks, kd, L)
+        return fp
+
+    @ti.func
+    def integrate_particle(self, p, xp, vp, fp, h, explicit):
+        """Explicit Euler (seed eq. 7: x advances with the old v) or symplectic Euler (v first,
+        x with the new v). Held particles move with the hand (kinematic, w = 0)."""
+        xo, vo = xp, vp
+        if self.w[p] > 0:
+            a = self.w[p] * fp
+            if explicit:
+                xo, vo = xp + h * vp, vp + h * a
+            else:
+                vo = vp + h * a
+                xo = xp + h * vo
+        elif self.held[p]:
+            xo = self.grab_goal[None] + self.hold_offset[p]
+            vo = (xo - xp) / h
+        return xo, vo
+
+    @ti.func
+    def collide_particle(self, xp, vp, mu):
+        """Project out of the ground, spheres and boxes, cancel the inward velocity, apply
+        Coulomb friction (constraint projection, Mueller et al. 2007)."""
+        if ti.static(self.features.ground):
+            gy = self.ground_y[None]
+            if xp.y < gy:
+                xp.y = gy
+                if vp.y < 0:
+                    vn = -vp.y
+                    vp.y = 0.0
+                    vt = ti.Vector([vp.x, 0.0, vp.z])
+                    st = vt.norm()
+                    if st > 1e-12:
+                        vp -= ti.min(1.0, mu * vn / st) * vt
+        for i in ti.static(range(self.features.spheres)):
+            xp, vp = project_sphere(xp, vp, self.sphere_c[i], self.sphere_r[i], mu)
+        for i in ti.static(range(self.features.boxes)):
+            xp, vp = project_box(xp, vp, self.box_lo[i], self.box_hi[i], mu)
+        return xp, vp
+
+    # ---- kernels, one per physical step
     @ti.kernel
     def accumulate_forces(self):
-        """F = gravity + drag + wind (seed eq. 3) + springs with dampers (seed eq. 4), gathered
-        per particle into f before any velocity changes, so thread order does not matter."""
+        """Forces into f before any velocity changes (see force_on)."""
         ti.loop_config(serialize=self.serial_heavy)
         for p in range(self.live_particles[None]):
             if self.w[p] > 0:
-                xp, vp, mp = self.x[p], self.v[p], self.m[p]
-                fp = mp * self.gravity[None]
-                if ti.static(self.features.drag):
-                    fp += drag_force(mp, vp, self.drag[None], self.features.quadratic_drag)
-                if ti.static(self.features.wind):
-                    if self.wind_on[None]:
-                        fp += wind_force(self.normal[p], vp, self.wind[None], self.wind_coeff[None])
-                for k in range(self.max_springs):      # lists are packed: -1 ends them
-                    e = self.adj[p, k]
-                    if e < 0:
-                        break
-                    s = e >> 1
-                    q = self.spring_b[s] if (e & 1) == 0 else self.spring_a[s]
-                    L = self.spring_L[s]
-                    ks = self.k_family[None][self.spring_family[s]] / ti.max(L, 1e-12)
-                    fp += spring_force(xp, self.x[q], vp, self.v[q], ks, self.kd[None], L)
-                self.f[p] = fp
+                self.f[p] = self.force_on(p, self.x, self.v)
 
     @ti.kernel
     def integrate(self):
-        """Explicit Euler (seed eq. 7: x advances with the old v) or symplectic Euler (v first,
-        x with the new v). Held particles move with the hand (kinematic, w = 0)."""
+        """x, v from the forces in f (see integrate_particle)."""
         h = self.dt[None]
         explicit = self.integrator[None] == EXPLICIT
         ti.loop_config(serialize=self.serial_light)
         for p in range(self.live_particles[None]):
-            xp, vp = self.x[p], self.v[p]
-            if self.w[p] > 0:
-                a = self.w[p] * self.f[p]
-                if explicit:
-                    xp, vp = xp + h * vp, vp + h * a
-                else:
-                    vp = vp + h * a
-                    xp = xp + h * vp
-            elif self.held[p]:
-                goal = self.grab_goal[None] + self.hold_offset[p]
-                xp, vp = goal, (goal - xp) / h
+            xp, vp = self.integrate_particle(p, self.x[p], self.v[p], self.f[p], h, explicit)
             self.x[p], self.v[p] = xp, vp
             if ti.static(self.features.strain_limit):
                 self.x_pre[p] = xp
+
+    @ti.kernel
+    def advance(self, xs: ti.template(), vs: ti.template(), xd: ti.template(), vd: ti.template()):
+        """A whole substep in one pass for scenes without constraints between particles
+        (no strain limit, no tearing, no wind): forces, integration and collisions read the
+        state from (xs, vs) and write the next one to (xd, vd), so nothing is read after it
+        changed and thread order does not matter."""
+        h = self.dt[None]
+        explicit = self.integrator[None] == EXPLICIT
+        mu = self.friction[None]
+        ti.loop_config(serialize=self.serial_heavy)
+        for p in range(self.live_particles[None]):
+            xp, vp = xs[p], vs[p]
+            fp = ti.zero(xp)
+            if self.w[p] > 0:
+                fp = self.force_on(p, xs, vs)
+            xp, vp = self.integrate_particle(p, xp, vp, fp, h, explicit)
+            if self.w[p] > 0:
+                xp, vp = self.collide_particle(xp, vp, mu)
+            xd[p], vd[p] = xp, vp
+
+    @ti.kernel
+    def copy_state(self, xs: ti.template(), vs: ti.template(), xd: ti.template(), vd: ti.template()):
+        ti.loop_config(serialize=self.serial_light)
+        for p in range(self.live_particles[None]):
+            xd[p], vd[p] = xs[p], vs[p]
 
     @ti.kernel
     def limit_strain(self):
@@ -335,29 +416,12 @@ class Cloth:
 
     @ti.kernel
     def collide(self):
-        """Project particles out of the ground, spheres and boxes with a velocity correction
-        and Coulomb friction (constraint projection, Mueller et al. 2007)."""
+        """Collisions for every free particle (see collide_particle)."""
         mu = self.friction[None]
         ti.loop_config(serialize=self.serial_light)
         for p in range(self.live_particles[None]):
             if self.w[p] > 0:
-                xp, vp = self.x[p], self.v[p]
-                if ti.static(self.features.ground):
-                    gy = self.ground_y[None]
-                    if xp.y < gy:
-                        xp.y = gy
-                        if vp.y < 0:
-                            vn = -vp.y
-                            vp.y = 0.0
-                            vt = ti.Vector([vp.x, 0.0, vp.z])
-                            st = vt.norm()
-                            if st > 1e-12:
-                                vp -= ti.min(1.0, mu * vn / st) * vt
-                for i in ti.static(range(self.features.spheres)):
-                    xp, vp = project_sphere(xp, vp, self.sphere_c[i], self.sphere_r[i], mu)
-                for i in ti.static(range(self.features.boxes)):
-                    xp, vp = project_box(xp, vp, self.box_lo[i], self.box_hi[i], mu)
-                self.x[p], self.v[p] = xp, vp
+                self.x[p], self.v[p] = self.collide_particle(self.x[p], self.v[p], mu)
 
     @ti.kernel
     def find_nonfinite(self) -> ti.i32:
@@ -431,8 +495,15 @@ class Cloth:
         return int(verts[np.argmin(np.linalg.norm(x - hit, axis=1))])
 
     # ---------------------------------------------------------------- stepping
-    def substep(self):
+    def substep(self, parity=0):
+        """One substep; in fused mode `parity` says which buffer holds the state."""
         f = self.features
+        if self.fused:
+            if parity == 0:
+                self.advance(self.x, self.v, self.x_b, self.v_b)
+            else:
+                self.advance(self.x_b, self.v_b, self.x, self.v)
+            return
         if f.wind and self._wind_on:
             self.compute_normals()
         self.accumulate_forces()
@@ -457,7 +528,9 @@ class Cloth:
         for s in range(sc.substeps):
             if start is not None:
                 self.grab_goal[None] = start + (self._grab_to - start) * ((s + 1) / sc.substeps)
-            self.substep()
+            self.substep(s % 2)
+        if self.fused and sc.substeps % 2:       # the last substep wrote the second buffer
+            self.copy_state(self.x_b, self.v_b, self.x, self.v)
         if start is not None:
             self._grab_from = self._grab_to
         self.frame += 1
@@ -582,6 +655,21 @@ def nonfinite(s, real: ti.template()):
     else:
         r = (ti.bit_cast(s, ti.i32) & 0x7F800000) == 0x7F800000
     return r
+
+
+def _stencil(top, scene):
+    """(di, dj, family, rest length) of every spring a grid particle has, from the grid
+    builder's own springs (so both paths see the same springs)."""
+    n, out = top.n, []
+    a, b = top.springs[:, 0], top.springs[:, 1]
+    L = top.rest_length
+    for fam in (0, 1, 2):
+        sel = top.family == fam
+        d = np.stack([b[sel] // n - a[sel] // n, b[sel] % n - a[sel] % n], 1)
+        for di, dj in sorted({tuple(int(c) for c in row) for row in d}):
+            k = np.nonzero(sel)[0][(d[:, 0] == di) & (d[:, 1] == dj)][0]
+            out += [(di, dj, fam, float(L[k])), (-di, -dj, fam, float(L[k]))]
+    return tuple(out)
 
 
 def _pad(a, n):
