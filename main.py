@@ -123,9 +123,10 @@ def main(argv=None):
         fail(str(e))
     if a.bench:
         from cloth import bench
-        if not a.scene or "--scene" not in (argv or sys.argv):
-            fail("--bench without --scene: the speed-versus-error study is not built yet; "
-                 "use --bench --scene NAME")
+        if "--scene" not in (sys.argv if argv is None else argv):
+            os.makedirs("recordings", exist_ok=True)
+            return bench.bench_study(quick=a.quick, json_path=a.json,
+                                     plot_path=os.path.join("recordings", "work_precision.png"))
         return bench.bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
                                  compare_example=a.compare_example, seed=a.seed)
     if a.headless:

@@ -87,3 +87,26 @@ def compare_with_example(sc, frames, ms, seed, out):
     print(f"after 0.5 s: mean height {ours[0]:.4f} m (example {ex['mean_height_0p5s']:.4f}), "
           f"spread {ours[1]:.4f} m (example {ex['spread_0p5s']:.4f})", file=out)
     return ex
+
+
+def bench_study(quick=False, json_path=None, plot_path=None, out=sys.stdout):
+    """The speed-versus-error study: table on stdout, JSON per the contract, plot as PNG."""
+    from . import plot, study
+    t0 = time.perf_counter()
+    res = study.study(quick=quick, log=lambda s: print(s, file=out, flush=True))
+    res["machine"] = machine()
+    res["machine"]["seconds"] = time.perf_counter() - t0
+    for name, ref in res["reference"].items():
+        orders = ", ".join(f"{k} {v:.2f}" for k, v in ref.get("observed_order", {}).items())
+        check = "passed" if ref.get("self_check_passed", True) else "FAILED"
+        print(f"{name}: observed order {orders or '-'}; reference self-check {check}", file=out)
+    if plot_path:
+        m = res["machine"]
+        plot.work_precision(res, plot_path, f"{m['cpus']} CPUs, {m['processor']}, taichi {m['taichi']}")
+        print(f"wrote {plot_path}", file=out)
+    if json_path:
+        with open(json_path, "w") as f:
+            json.dump(res, f, indent=1)
+        print(f"wrote {json_path}", file=out)
+    print(f"study took {res['machine']['seconds']:.0f} s", file=out)
+    return 0

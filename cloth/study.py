@@ -1,0 +1,161 @@
+"""The speed-versus-error study (python main.py --bench [--quick] [--json FILE]).
+
+For each scene, integrator (with and without Provot's limit) and a sweep of substep sizes
+h = 1/(60 k) from beyond the stability edge down, it runs 0.5 s of simulated time in float32
+and records: median ms per frame (1/60 s), the RMS particle position error against a
+reference at fixed times divided by the cloth's size, max and 99th-percentile strain, energy
+drift, and whether it stayed stable.
+
+The reference is the same discrete model in float64, symplectic Euler, with a step at most
+1/32 of the predicted stability limit and 1/32 of the sweep's smallest step; it checks itself
+against a run at twice its step (the change must be under a tenth of the smallest error
+reported). For the single spring
+the reference is the closed form x(t) = A cos(w t).
+"""
+import dataclasses
+import math
+import statistics
+import time
+
+import numpy as np
+import taichi as ti
+
+from . import grid, stability
+from .grid import chain
+from .scene import Scene
+from .sim import Cloth, Unstable
+
+TIMES = (0.25, 0.5)                 # seconds at which errors are measured
+FRAME = 1.0 / 60
+
+
+def spring_scene():
+    # one particle of 0.1 kg on a spring of 1 m, k = 40 N/m (w = 20 rad/s), no gravity
+    return Scene("spring", "one spring, closed form", n=2, size=1.0, mass=0.2, ks=40.0,
+                 ks_shear=0.0, ks_bend=0.0, kd=0.0, drag=0.0, gravity=0.0,
+                 strain_limit=0.0).validate()
+
+
+def build(sc, real, integrator, k, provot):
+    s = dataclasses.replace(sc, integrator=integrator, dt=FRAME / k, substeps=k,
+                            strain_limit=sc.strain_limit if provot else 0.0).validate()
+    if sc.name == "spring":
+        c = Cloth(s, topology=chain(2, 1.0, 0.1), real=real)
+        c.x[1] = (0.0, -1.1, 0.0)
+        return c
+    return Cloth(s, real=real)
+
+
+def exact_spring(t):
+    w = math.sqrt(40.0 / 0.1)
+    return np.array([[0.0, 0.0, 0.0], [0.0, -(1.0 + 0.1 * math.cos(w * t)), 0.0]])
+
+
+def run(sc, integrator, k, provot, real=ti.f32, frames=30, timed=True):
+    """Positions at TIMES, per-frame ms, strains and energies; None on instability."""
+    c = build(sc, real, integrator, k, provot)
+    want = {round(t * 60): t for t in TIMES}
+    snaps, ms, energy = {}, [], []
+    e0 = None
+    try:
+        for f in range(1, frames + 1):
+            t0 = time.perf_counter()
+            c.step()
+            if timed:
+                ti.sync()
+                ms.append(1e3 * (time.perf_counter() - t0))
+            if f in want:
+                snaps[want[f]] = c.positions().astype(np.float64)
+            if timed:
+                st = c.stats()
+                e = st["kinetic_energy"] + st["potential_energy"]
+                e0 = e if e0 is None else e0
+                energy.append(e)
+    except Unstable:
+        return None
+    strain = c.spring_strains((0, 1))
+    return {"snaps": snaps, "ms": statistics.median(ms[2:]) if len(ms) > 2 else None,
+            "max_strain": float(strain.max()) if len(strain) else 0.0,
+            "p99_strain": float(np.percentile(strain, 99)) if len(strain) else 0.0,
+            "energy_drift": (energy[-1] - energy[0]) / max(abs(energy[0]), 1e-12) if energy else 0.0}
+
+
+def reference(sc, provot, log, k_min=1):
+    """(snapshots, k_ref, self-check change) of the float64 reference of the same model
+    (with or without Provot's limit)."""
+    if sc.name == "spring":
+        return {t: exact_spring(t) for t in TIMES}, None, 0.0
+    h = stability.max_stable_dt(grid.grid(sc), dataclasses.replace(sc, integrator="symplectic_euler"))
+    k = max(k_min, math.ceil(32 * FRAME / h))
+    a = run(sc, "symplectic_euler", k, provot, ti.f64, timed=False)
+    b = run(sc, "symplectic_euler", 2 * k, provot, ti.f64, timed=False)
+    change = max(rms(a["snaps"][t], b["snaps"][t]) / sc.size for t in TIMES)
+    log(f"  reference{' (Provot)' if provot else ''}: float64 symplectic Euler, "
+        f"h = 1/{120 * k} s ({h * 120 * k:.0f}x below the limit {h:.3g} s); "
+        f"at twice its step it moves by {change:.2e} of the size")
+    return b["snaps"], 2 * k, change
+
+
+def rms(a, b):
+    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+
+def study(quick=False, log=print):
+    scenes_ = [spring_scene(), hanging(12)] + ([] if quick else [hanging(24)])
+    ks = (1, 4, 16, 64) if quick else (1, 2, 4, 8, 16, 32, 64, 128)
+    rows, refs = [], {}
+    for sc in scenes_:
+        log(f"{sc.name}:")
+        for provot in ((False, True) if sc.strain_limit > 0 else (False,)):
+            # a first-order method's error is ~ C h: the reference must be far below the
+            # smallest step of the sweep for its own error not to count
+            ref, kref, change = reference(sc, provot, log, k_min=16 * max(ks))
+            key = sc.name + ("+provot" if provot else "")
+            refs[key] = {"h": None if kref is None else FRAME / kref, "change_at_twice_h": change,
+                         "times": list(TIMES)}
+            for integrator in ("explicit_euler", "symplectic_euler"):
+                for k in ks:
+                    r = run(sc, integrator, k, provot)
+                    row = {"scene": sc.name, "integrator": integrator + ("+provot" if provot else ""),
+                           "dt": FRAME / k, "substeps": k, "stable": r is not None}
+                    if r:
+                        err = max(rms(r["snaps"][t], ref[t]) for t in TIMES) / sc.size
+                        # stable: bounded shape and no energy created (the model only loses it)
+                        sane = err < 0.5 and r["max_strain"] < 1.0 and r["energy_drift"] < 0.5
+                        row.update(ms_per_frame=r["ms"], error=err, max_strain=r["max_strain"],
+                                   p99_strain=r["p99_strain"], energy_drift=r["energy_drift"],
+                                   stable=bool(sane))
+                    else:
+                        row.update(ms_per_frame=None, error=None, max_strain=None)
+                    rows.append(row)
+                    log("  " + table_row(row))
+            smallest = min((r["error"] for r in rows if r["scene"] == sc.name and r["stable"]
+                            and r["integrator"].endswith("+provot") == provot), default=None)
+            refs[key]["self_check_passed"] = bool(smallest is None or change < 0.1 * smallest)
+        order(rows, sc.name, refs)
+    return {"rows": rows, "reference": refs}
+
+
+def hanging(n):
+    import scenes
+    base = scenes.load("hanging")
+    return dataclasses.replace(base, name=f"hanging{n}", n=n).validate()
+
+
+def order(rows, name, refs):
+    """Observed order: slope of log error over log dt on the three smallest stable steps."""
+    for integ in sorted({r["integrator"] for r in rows if r["scene"] == name}):
+        pts = sorted((r["dt"], r["error"]) for r in rows
+                     if r["scene"] == name and r["integrator"] == integ and r["stable"])[:3]
+        if len(pts) >= 2 and all(e > 0 for _, e in pts):
+            x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+            key = name + ("+provot" if integ.endswith("+provot") else "")
+            refs[key].setdefault("observed_order", {})[integ] = float(np.polyfit(x, y, 1)[0])
+
+
+def table_row(r):
+    if r["ms_per_frame"] is None:
+        return f"{r['integrator']:<24} h=1/{r['substeps'] * 60:<6} unstable"
+    return (f"{r['integrator']:<24} h=1/{r['substeps'] * 60:<6} {r['ms_per_frame']:8.2f} ms  "
+            f"error {r['error']:.2e}  max strain {r['max_strain']:.3f}  "
+            f"drift {r['energy_drift']:+.2e}  {'stable' if r['stable'] else 'UNSTABLE'}")

@@ -1,0 +1,26 @@
+"""The study's measuring, validated on the closed-form spring."""
+import pytest
+
+from cloth import study
+
+
+def test_spring_errors_shrink_at_first_order_and_explicit_blows_up_at_large_steps():
+    sc = study.spring_scene()
+    ref, _, _ = study.reference(sc, False, lambda s: None)
+    errs = {}
+    for k in (16, 32, 64):
+        r = study.run(sc, "symplectic_euler", k, False)
+        errs[k] = max(study.rms(r["snaps"][t], ref[t]) for t in study.TIMES) / sc.size
+    assert errs[16] / errs[32] == pytest.approx(2, rel=0.15)       # order 1
+    assert errs[32] / errs[64] == pytest.approx(2, rel=0.15)
+    big = study.run(sc, "explicit_euler", 1, False)
+    assert big["energy_drift"] > 1.0                                 # energy grows
+    small = study.run(sc, "symplectic_euler", 1, False)
+    assert abs(small["energy_drift"]) < 0.1
+
+
+def test_reference_checks_itself_on_a_cloth():
+    sc = study.hanging(6)
+    snaps, k, change = study.reference(sc, True, lambda s: None, k_min=64)
+    assert k >= 128 and change < 1e-3
+    assert set(snaps) == set(study.TIMES)
