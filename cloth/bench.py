@@ -20,7 +20,8 @@ EXAMPLE_TIMER = os.path.join(ROOT, "tools", "time_taichi_example.py")
 
 def machine():
     return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-            "cpus": os.cpu_count(), "python": platform.python_version(), "taichi": ti.__version__}
+            "cpus": os.cpu_count(), "python": platform.python_version(),
+            "taichi": ".".join(str(v) for v in ti.__version__)}
 
 
 def time_frames(cloth, frames, warmup=3):

@@ -10,6 +10,8 @@ exact for a uniform chain (4k/m), about 2x too high for a grid with shear and be
 """
 import numpy as np
 
+from . import grid
+
 POWER_ITERATION_MAX_PARTICLES = 300_000
 
 
@@ -95,3 +97,42 @@ def advice(top, scene):
     return (f"warning: dt={scene.dt:.3g} s exceeds the predicted stability limit {h:.3g} s of "
             f"{scene.integrator}; expect it to blow up or jitter. Try --set substeps={need} "
             f"(dt={scene.substeps * scene.dt / need:.3g}) or a lower ks")
+
+
+def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5):
+    """Does the scene at substep dt stay finite with its structural and shear strain under
+    strain_cap for t_end seconds? (Blow-ups show as growing stretch long before NaN.)"""
+    import dataclasses
+
+    from .sim import Cloth, Unstable
+    k = max(1, round(0.01 / dt))                     # frames of about 10 ms
+    sc = dataclasses.replace(scene, dt=dt, substeps=k, strain_limit=0.0)
+    c = Cloth(sc, seed=seed)
+    try:
+        while c.time < t_end:
+            c.step()
+            s = c.spring_strains((0, 1))
+            if len(s) and s.max() > strain_cap:
+                return False
+    except Unstable:
+        return False
+    return True
+
+
+def measured_limit(scene, integrator, t_end=0.3, rel=0.02, seed=0):
+    """The largest stable substep found by bisection (geometric), within rel."""
+    import dataclasses
+    sc = dataclasses.replace(scene, integrator=integrator)
+    guess = max_stable_dt(grid.grid(sc), dataclasses.replace(sc, strain_limit=0.0))
+    lo, hi = guess / 3, guess * 2.5        # brackets that do not put the guess on a midpoint
+    while not is_stable(sc, lo, t_end, seed):
+        lo, hi = lo / 4, lo
+    while is_stable(sc, hi, t_end, seed):
+        lo, hi = hi, hi * 4
+    while hi / lo > 1 + rel:
+        mid = (lo * hi) ** 0.5
+        if is_stable(sc, mid, t_end, seed):
+            lo = mid
+        else:
+            hi = mid
+    return lo

@@ -133,7 +133,24 @@ def study(quick=False, log=print):
                             and r["integrator"].endswith("+provot") == provot), default=None)
             refs[key]["self_check_passed"] = bool(smallest is None or change < 0.1 * smallest)
         order(rows, sc.name, refs)
-    return {"rows": rows, "reference": refs}
+    return {"rows": rows, "reference": refs, "stability": limits(quick, log)}
+
+
+def limits(quick, log):
+    """Each scene's largest stable symplectic Euler step: predicted before running (power
+    iteration on the springs at rest, with damping) against bisection on real runs."""
+    import scenes
+    out = []
+    for name in ("drape",) if quick else ("drape", "hanging", "tear", "flag"):
+        sc = scenes.load(name)
+        s0 = dataclasses.replace(sc, integrator="symplectic_euler", strain_limit=0.0)
+        pred = stability.max_stable_dt(grid.grid(s0), s0)
+        meas = stability.measured_limit(sc, "symplectic_euler", t_end=0.2)
+        out.append({"scene": name, "integrator": "symplectic_euler", "predicted_dt": pred,
+                    "measured_dt": meas, "ratio": pred / meas})
+        log(f"stability limit of {name}: predicted {pred:.4g} s, measured {meas:.4g} s "
+            f"(ratio {pred / meas:.3f}); the scene runs at {sc.dt:.4g} s")
+    return out
 
 
 def hanging(n):

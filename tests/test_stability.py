@@ -46,3 +46,12 @@ def test_damping_lowers_the_limit_as_predicted():
 def test_shipped_scenes_run_inside_their_predicted_limit(name):
     sc = scenes.load(name)
     assert sc.dt < stability.max_stable_dt(grid.grid(sc), sc)
+
+
+def test_prediction_matches_bisection_on_a_small_cloth():
+    import dataclasses
+    sc = dataclasses.replace(scenes.load("hanging"), n=8, pins=(), pinned_edges=("v0",)).validate()
+    s0 = dataclasses.replace(sc, strain_limit=0.0)
+    pred = stability.max_stable_dt(grid.grid(s0), s0)
+    meas = stability.measured_limit(sc, "symplectic_euler", t_end=0.15)
+    assert pred == pytest.approx(meas, rel=0.1)
