@@ -76,7 +76,7 @@ def project_box(x, v, lo, hi, mu):
     inside = (x > lo).all() and (x < hi).all()
     xo, vo = x, v
     if inside:
-        best = ti.cast(1e30, x.dtype)
+        best = x[0] * 0.0 + 1e30
         axis, side = 0, 1.0
         for a in ti.static(range(3)):
             if x[a] - lo[a] < best:
@@ -102,3 +102,32 @@ def contact_velocity(v, nrm, mu):
         if st > EPS:
             vo -= ti.min(1.0, -mu * vn / st) * vo
     return vo
+
+
+@ti.func
+def sweep_box(x0, x1, v, lo, hi):
+    """Continuous collision with a box: if the step from x0 to x1 passes through the box
+    (entering and leaving it, so that the end point is outside and projection would miss it),
+    stop at the entry point and cancel the velocity into the face it hit."""
+    t_in = x0[0] * 0.0          # typed like x0 (float32 or float64)
+    t_out = t_in + 1.0
+    axis = -1
+    d = x1 - x0
+    hit = True
+    for a in ti.static(range(3)):
+        if ti.abs(d[a]) < EPS:
+            if x0[a] < lo[a] or x0[a] > hi[a]:
+                hit = False
+        else:
+            ta, tb = (lo[a] - x0[a]) / d[a], (hi[a] - x0[a]) / d[a]
+            t0, t1 = ti.min(ta, tb), ti.max(ta, tb)
+            if t0 > t_in:
+                t_in, axis = t0, a
+            t_out = ti.min(t_out, t1)
+    xo, vo = x1, v
+    if hit and axis >= 0 and t_in <= t_out and 0.0 < t_in < 1.0:
+        xo = x0 + (t_in - 1e-4) * d
+        nrm = ti.zero(x0)
+        nrm[axis] = -1.0 if d[axis] > 0 else 1.0
+        vo = contact_velocity(v, nrm, 0.0)
+    return xo, vo

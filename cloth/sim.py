@@ -12,11 +12,12 @@ import taichi as ti
 
 from . import grid as grid_mod
 from .physics import (drag_force, project_box, project_sphere, spring_force,
-                      strain_correction, wind_force)
+                      strain_correction, sweep_box, wind_force)
 
 EXPLICIT, SYMPLECTIC = 0, 1
 INTEGRATOR_IDS = {"explicit_euler": EXPLICIT, "symplectic_euler": SYMPLECTIC}
 NO_PARTICLE = -1
+SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
 
 # On the CPU backend each parallel loop costs a thread-pool round trip (about 0.1 ms measured
 # on the 2-core CI machine), more than a light loop over thousands of particles takes serially.
@@ -33,7 +34,8 @@ class Unstable(RuntimeError):
         hint = ("use symplectic_euler or a smaller dt" if scene.integrator == "explicit_euler"
                 else "lower dt or the stiffness (ks), or raise substeps")
         super().__init__(
-            f"unstable: non-finite state at frame {frame} (particle {particle}) with "
+            f"unstable: non-finite state or a speed over {SPEED_LIMIT:g} m/s at frame {frame} "
+            f"(particle {particle}) with "
             f"integrator={scene.integrator} dt={scene.dt:g} substeps={scene.substeps}; {hint}")
 
 
@@ -290,6 +292,8 @@ class Cloth:
             else:
                 vo = vp + h * a
                 xo = xp + h * vo
+            for b in ti.static(range(self.features.boxes)):   # no tunnelling through thin boxes
+                xo, vo = sweep_box(xp, xo, vo, self.box_lo[b], self.box_hi[b])
         elif self.held[p]:
             xo = self.grab_goal[None] + self.hold_offset[p]
             vo = (xo - xp) / h
@@ -425,11 +429,13 @@ class Cloth:
 
     @ti.kernel
     def find_nonfinite(self) -> ti.i32:
-        """Smallest index of a particle whose x or v is NaN or infinite, else -1."""
+        """Smallest index of a particle whose x or v is NaN or infinite, or that moves faster
+        than SPEED_LIMIT (a blow-up that Provot's limit keeps finite), else -1."""
         self.bad[None] = 2147483647
         ti.loop_config(serialize=self.serial_light)
         for p in range(self.live_particles[None]):
-            if nonfinite(self.x[p].sum() + self.v[p].sum(), self.real):
+            vp = self.v[p]
+            if nonfinite(self.x[p].sum() + vp.sum(), self.real) or vp.dot(vp) > SPEED_LIMIT ** 2:
                 ti.atomic_min(self.bad[None], p)
         r = self.bad[None]
         if r == 2147483647:

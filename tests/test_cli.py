@@ -62,7 +62,7 @@ def test_instability_exits_1_names_the_frame_and_keeps_the_video(run_main, tmp_p
                  "--out", str(out), "--width", "96", "--height", "64")
     assert r.returncode == 1
     assert "warning: dt=" in r.stderr                 # predicted before simulating
-    assert "non-finite state at frame" in r.stderr and "Traceback" not in r.stderr
+    assert "unstable: non-finite state" in r.stderr and "Traceback" not in r.stderr
     frame = int(r.stderr.split("at frame ")[1].split()[0])
     assert len(imageio.mimread(out)) == frame          # every frame before it is kept
 
