@@ -97,6 +97,9 @@ def bench_study(quick=False, json_path=None, plot_path=None, out=sys.stdout):
     res = study.study(quick=quick, log=lambda s: print(s, file=out, flush=True))
     res["machine"] = machine()
     res["machine"]["seconds"] = time.perf_counter() - t0
+    for lim in res.get("stability", []):
+        print(f"stability limit of {lim['scene']} ({lim['integrator']}): predicted "
+              f"{lim['predicted_dt']:.4g} s, measured {lim['measured_dt']:.4g} s", file=out)
     for name, ref in res["reference"].items():
         orders = ", ".join(f"{k} {v:.2f}" for k, v in ref.get("observed_order", {}).items())
         check = "passed" if ref.get("self_check_passed", True) else "FAILED"

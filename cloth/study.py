@@ -51,12 +51,12 @@ def exact_spring(t):
     return np.array([[0.0, 0.0, 0.0], [0.0, -(1.0 + 0.1 * math.cos(w * t)), 0.0]])
 
 
-def run(sc, integrator, k, provot, real=ti.f32, frames=30, timed=True):
-    """Positions at TIMES, per-frame ms, strains and energies; None on instability."""
+def run(sc, integrator, k, provot, real=ti.f32, frames=30, timed=True, times=TIMES):
+    """Positions at `times`, per-frame ms, strains and energies; None on instability."""
     c = build(sc, real, integrator, k, provot)
-    want = {round(t * 60): t for t in TIMES}
+    want = {round(t * 60): t for t in times}
     snaps, ms, energy = {}, [], []
-    e0 = None
+    e0, pen = None, 0.0
     try:
         for f in range(1, frames + 1):
             t0 = time.perf_counter()
@@ -71,13 +71,15 @@ def run(sc, integrator, k, provot, real=ti.f32, frames=30, timed=True):
                 e = st["kinetic_energy"] + st["potential_energy"]
                 e0 = e if e0 is None else e0
                 energy.append(e)
+                pen = max(pen, st["penetration"])
     except Unstable:
         return None
     strain = c.spring_strains((0, 1))
     return {"snaps": snaps, "ms": statistics.median(ms[2:]) if len(ms) > 2 else None,
             "max_strain": float(strain.max()) if len(strain) else 0.0,
             "p99_strain": float(np.percentile(strain, 99)) if len(strain) else 0.0,
-            "energy_drift": (energy[-1] - energy[0]) / max(abs(energy[0]), 1e-12) if energy else 0.0}
+            "energy_drift": (energy[-1] - energy[0]) / max(abs(energy[0]), 1e-12) if energy else 0.0,
+            "penetration": pen}
 
 
 def reference(sc, provot, log, k_min=1):
@@ -133,7 +135,61 @@ def study(quick=False, log=print):
                             and r["integrator"].endswith("+provot") == provot), default=None)
             refs[key]["self_check_passed"] = bool(smallest is None or change < 0.1 * smallest)
         order(rows, sc.name, refs)
-    return {"rows": rows, "reference": refs, "stability": limits(quick, log)}
+    out = {"rows": rows, "reference": refs}
+    if not quick:
+        out["drape"] = drape_study(log)
+    out["features"] = features(log)
+    out["stability"] = limits(quick, log)
+    return out
+
+
+def drape_study(log):
+    """Taichi's example scene: errors until 0.3 s (before the fall onto the ball turns chaotic),
+    then over a whole second only penetration, strain and energy."""
+    import scenes
+    sc = scenes.load("drape")
+    times = (0.15, 0.3)
+    h = stability.max_stable_dt(grid.grid(sc), sc)
+    kref = math.ceil(32 * FRAME / h)
+    ref = run(sc, "symplectic_euler", kref, False, ti.f64, frames=18, timed=False, times=times)
+    log(f"drape: reference float64 h = 1/{60 * kref} s ({h * 60 * kref:.0f}x below the limit)")
+    rows = []
+    for k in (27, 53, 106, 212):
+        r = run(sc, "symplectic_euler", k, False, frames=18, times=times)
+        long = run(sc, "symplectic_euler", k, False, frames=60)
+        row = {"scene": "drape", "integrator": "symplectic_euler", "dt": FRAME / k, "substeps": k,
+               "stable": bool(r and long)}
+        if r and long:
+            row.update(ms_per_frame=r["ms"], error=max(rms(r["snaps"][t], ref["snaps"][t])
+                                                        for t in times) / sc.size,
+                       max_strain=long["max_strain"], p99_strain=long["p99_strain"],
+                       penetration=long["penetration"], energy_drift=long["energy_drift"])
+        rows.append(row)
+        log("  " + (table_row(row) if r and long else f"h=1/{60 * k} unstable") +
+            (f"  penetration {row.get('penetration', 0):.1e} m" if r and long else ""))
+    return rows
+
+
+def features(log):
+    """'Model only what a scene needs': on hanging (n = 24, h = 1/1920 s), what leaving out
+    bend springs, shear springs or Provot's limit, or adding wind, changes in the answer
+    (error against the full model's float64 reference) and in the cost."""
+    sc = hanging(24)
+    ref = run(sc, "symplectic_euler", 32 * 16, True, ti.f64, timed=False)
+    variants = [("full model", {}), ("no bend springs", {"ks_bend": 0.0}),
+                ("no shear springs", {"ks_shear": 0.0}), ("no strain limit", {"strain_limit": 0.0}),
+                ("plus wind 3 m/s", {"wind": (3.0, 0.0, 1.0)})]
+    rows = []
+    log("what each feature changes (hanging 24x24, symplectic Euler, h = 1/1920 s):")
+    for label, change in variants:
+        v = dataclasses.replace(sc, **change).validate()
+        r = run(v, "symplectic_euler", 32, v.strain_limit > 0)
+        err = max(rms(r["snaps"][t], ref["snaps"][t]) for t in TIMES) / sc.size
+        rows.append({"variant": label, "ms_per_frame": r["ms"], "change_from_full": err,
+                     "max_strain": r["max_strain"]})
+        log(f"  {label:<18} {r['ms']:7.2f} ms per frame, differs from the full model by "
+            f"{err:.2e} of the size, max strain {r['max_strain']:.3f}")
+    return rows
 
 
 def limits(quick, log):
