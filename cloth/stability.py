@@ -100,26 +100,32 @@ def advice(top, scene):
 
 
 def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5):
-    """Does the scene at substep dt stay finite with its structural and shear strain under
-    strain_cap for t_end seconds? (Blow-ups show as growing stretch long before NaN.)"""
+    """Does the scene at substep dt stay finite, with structural and shear strain under
+    strain_cap, and without creating energy (kinetic + gravity + elastic may only fall: damping,
+    drag and contact remove it) for t_end seconds? Growing energy is how explicit Euler's slow
+    blow-up shows long before any NaN."""
     import dataclasses
 
     from .sim import Cloth, Unstable
     k = max(1, round(0.01 / dt))                     # frames of about 10 ms
-    sc = dataclasses.replace(scene, dt=dt, substeps=k, strain_limit=0.0)
+    sc = dataclasses.replace(scene, dt=dt, substeps=k, strain_limit=0.0, tear_strain=0.0,
+                             drags=())
     c = Cloth(sc, seed=seed)
+    energy = []
     try:
         while c.time < t_end:
             c.step()
-            s = c.spring_strains((0, 1))
-            if len(s) and s.max() > strain_cap:
+            st = c.stats()
+            if st["max_strain"] > strain_cap and c.spring_strains((0, 1)).max() > strain_cap:
                 return False
+            energy.append(st["kinetic_energy"] + st["potential_energy"])
     except Unstable:
         return False
-    return True
+    scale = max(abs(energy[0]), max(abs(e) for e in energy), 1e-12)
+    return energy[-1] <= energy[0] + 1e-3 * scale
 
 
-def measured_limit(scene, integrator, t_end=0.3, rel=0.02, seed=0):
+def measured_limit(scene, integrator, t_end=0.3, rel=0.005, seed=0):
     """The largest stable substep found by bisection (geometric), within rel."""
     import dataclasses
     sc = dataclasses.replace(scene, integrator=integrator)

@@ -197,15 +197,19 @@ def limits(quick, log):
     iteration on the springs at rest, with damping) against bisection on real runs."""
     import scenes
     out = []
-    for name in ("drape",) if quick else ("drape", "hanging", "tear", "flag"):
+    cases = [("drape", "symplectic_euler"), ("drape", "explicit_euler")]
+    if not quick:
+        cases += [(n, i) for n in ("hanging", "tear", "flag")
+                  for i in ("symplectic_euler", "explicit_euler")]
+    for name, integ in cases:
         sc = scenes.load(name)
-        s0 = dataclasses.replace(sc, integrator="symplectic_euler", strain_limit=0.0)
+        s0 = dataclasses.replace(sc, integrator=integ, strain_limit=0.0)
         pred = stability.max_stable_dt(grid.grid(s0), s0)
-        meas = stability.measured_limit(sc, "symplectic_euler", t_end=0.2)
-        out.append({"scene": name, "integrator": "symplectic_euler", "predicted_dt": pred,
+        meas = stability.measured_limit(sc, integ, t_end=0.2)
+        out.append({"scene": name, "integrator": integ, "predicted_dt": pred,
                     "measured_dt": meas, "ratio": pred / meas})
-        log(f"stability limit of {name}: predicted {pred:.4g} s, measured {meas:.4g} s "
-            f"(ratio {pred / meas:.3f}); the scene runs at {sc.dt:.4g} s")
+        log(f"stability limit of {name} with {integ}: predicted {pred:.4g} s, measured "
+            f"{meas:.4g} s (ratio {pred / meas:.3f}); the scene runs at {sc.dt:.4g} s")
     return out
 
 

@@ -66,6 +66,8 @@ class Tearing:
         if not fresh:
             return 0
         x, v = c.x.to_numpy(), c.v.to_numpy()
+        if not (np.isfinite(x).all() and np.isfinite(v).all()):
+            return 0                # blown up: the end-of-frame check reports it
         self.held = set(c.held_ids)
         breaks = 0
         for k in fresh:
