@@ -76,7 +76,7 @@ def bounds(top, scene):
 def max_stable_dt(top, scene, integrator=None):
     """Predicted largest stable substep (s) for the scene's integrator; inf if none applies.
     Explicit Euler amplifies every undamped oscillation (|1 + i w h| > 1): its limit comes only
-    from damping, h < 2 g / (w^2 + g^2) for the mode with frequency w."""
+    from damping: its update's eigenvalues have |lambda|^2 = 1 - h g + h^2 w^2, so h < g / w^2."""
     w, g = fastest_mode(top, scene)
     if w == 0:
         return float("inf")
@@ -84,7 +84,7 @@ def max_stable_dt(top, scene, integrator=None):
     if integrator == "symplectic_euler":
         return (np.sqrt(g * g + 4 * w * w) - g) / (w * w)
     if integrator == "explicit_euler":
-        return 2 * g / (w * w + g * g)
+        return g / (w * w)
     return float("inf")
 
 
@@ -100,29 +100,32 @@ def advice(top, scene):
 
 
 def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5):
-    """Does the scene at substep dt stay finite, with structural and shear strain under
-    strain_cap, and without creating energy (kinetic + gravity + elastic may only fall: damping,
-    drag and contact remove it) for t_end seconds? Growing energy is how explicit Euler's slow
-    blow-up shows long before any NaN."""
+    """Is the scene's spring system stable at substep dt? The cloth starts at rest with a small
+    seeded random velocity in every particle (exciting every mode) and no gravity, wind,
+    tearing or hand, which leaves exactly the question the prediction answers: a stable run
+    loses that energy to the dampers and drag, an unstable one grows it (explicit Euler's slow
+    blow-up shows so long before a NaN), or ends non-finite or over-stretched."""
     import dataclasses
 
     from .sim import Cloth, Unstable
     k = max(1, round(0.01 / dt))                     # frames of about 10 ms
     sc = dataclasses.replace(scene, dt=dt, substeps=k, strain_limit=0.0, tear_strain=0.0,
-                             drags=())
+                             drags=(), gravity=0.0, wind=(0.0, 0.0, 0.0))
     c = Cloth(sc, seed=seed)
+    noise = np.random.default_rng(seed).normal(0.0, 0.01, (c.capacity, 3))
+    c.v.from_numpy(np.where(c.top.pinned[:, None] if c.capacity == len(c.top.pinned) else False,
+                            0.0, noise).astype(c._np_real))
     energy = []
     try:
         while c.time < t_end:
             c.step()
-            st = c.stats()
-            if st["max_strain"] > strain_cap and c.spring_strains((0, 1)).max() > strain_cap:
+            if c.spring_strains((0, 1)).max() > strain_cap:
                 return False
+            st = c.stats()
             energy.append(st["kinetic_energy"] + st["potential_energy"])
     except Unstable:
         return False
-    scale = max(abs(energy[0]), max(abs(e) for e in energy), 1e-12)
-    return energy[-1] <= energy[0] + 1e-3 * scale
+    return energy[-1] <= energy[0]
 
 
 def measured_limit(scene, integrator, t_end=0.3, rel=0.005, seed=0):

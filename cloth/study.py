@@ -197,10 +197,11 @@ def limits(quick, log):
     iteration on the springs at rest, with damping) against bisection on real runs."""
     import scenes
     out = []
-    cases = [("drape", "symplectic_euler"), ("drape", "explicit_euler")]
+    cases = [("drape", "symplectic_euler")]
     if not quick:
-        cases += [(n, i) for n in ("hanging", "tear", "flag")
-                  for i in ("symplectic_euler", "explicit_euler")]
+        cases += [("drape", "explicit_euler"), ("hanging", "symplectic_euler"),
+                  ("hanging", "explicit_euler"), ("tear", "symplectic_euler"),
+                  ("flag", "symplectic_euler")]
     for name, integ in cases:
         sc = scenes.load(name)
         s0 = dataclasses.replace(sc, integrator=integ, strain_limit=0.0)

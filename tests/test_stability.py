@@ -55,3 +55,20 @@ def test_prediction_matches_bisection_on_a_small_cloth():
     pred = stability.max_stable_dt(grid.grid(s0), s0)
     meas = stability.measured_limit(sc, "symplectic_euler", t_end=0.15)
     assert pred == pytest.approx(meas, rel=0.1)
+
+
+def test_explicit_euler_limit_is_damping_over_omega_squared():
+    k, m, kd = 100.0, 1.0, 2.0
+    c = spring(k, m, 0.01, integrator="explicit_euler", kd=kd)
+    h = stability.max_stable_dt(c.top, c.scene)
+    assert h == pytest.approx((kd / m) / (k / m), rel=1e-3)
+
+    def energy_grows(hh):
+        from helpers import energy_of_spring
+        s = spring(k, m, hh, integrator="explicit_euler", kd=kd)
+        e0 = energy_of_spring(s, k, m)
+        for _ in range(600):
+            s.step()
+        return energy_of_spring(s, k, m) > e0
+    assert not energy_grows(0.95 * h)
+    assert energy_grows(1.05 * h)
