@@ -125,8 +125,9 @@ def main(argv=None):
         from cloth import bench
         if "--scene" not in (sys.argv if argv is None else argv):
             os.makedirs("recordings", exist_ok=True)
+            name = "work_precision_quick.png" if a.quick else "work_precision.png"
             return bench.bench_study(quick=a.quick, json_path=a.json,
-                                     plot_path=os.path.join("recordings", "work_precision.png"))
+                                     plot_path=os.path.join("recordings", name))
         return bench.bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
                                  compare_example=a.compare_example, seed=a.seed)
     if a.headless:

@@ -67,7 +67,7 @@ def panel(draw, ox, rows, title):
                 y = 0.8 * M + 6
                 draw.line([x - 4, y - 4, x + 4, y + 4], fill=col, width=2)
                 draw.line([x - 4, y + 4, x + 4, y - 4], fill=col, width=2)
-        ly = H - M - 14 * (k + 1)
+        ly = 0.8 * M + 24 + 14 * k       # top right, under the row of crosses
         draw.line([ox + W - 2.9 * M, ly, ox + W - 2.6 * M, ly], fill=col, width=3)
         draw.text((ox + W - 2.5 * M, ly - 6), name.replace("_euler", ""), fill=(40, 40, 40))
 
