@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 INTEGRATORS = ("explicit_euler", "symplectic_euler")
 DRAG_MODELS = ("quadratic", "linear")

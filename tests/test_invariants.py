@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import scenes
-from cloth import Cloth, Sphere
+from cloth import Cloth
 from cloth.script import DragScript
 from helpers import small
 

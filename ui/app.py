@@ -1,6 +1,5 @@
 """The interactive window (GGUI). Everything the user does goes through a Session as an input
 event, so that --record-input can save it and --headless --replay can play it back."""
-import dataclasses
 import json
 import math
 import os
