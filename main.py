@@ -132,6 +132,10 @@ def main(argv=None):
                                  compare_example=a.compare_example, seed=a.seed)
     if a.headless:
         return run_headless(a, sc, replay)
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                  or os.environ.get("WAYLAND_DISPLAY")):
+        fail("no display to open a window on: record with --headless --out FILE.mp4 "
+             "(or run the app under Xvfb)")
     from ui import app
     return app.run(sc, a, a.effective_sets)
 

@@ -47,6 +47,13 @@ def test_bad_input_is_one_line_and_exit_2(run_main, args, needle):
     assert needle in lines[0] and "Traceback" not in r.stderr
 
 
+def test_the_app_without_a_display_says_so_in_one_line(run_main):
+    r = run_main("--scene", "hanging", env={"DISPLAY": "", "WAYLAND_DISPLAY": ""})
+    assert r.returncode == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("main.py")]
+    assert len(lines) == 1 and "no display" in lines[0] and "Traceback" not in r.stderr
+
+
 def test_list_scenes(run_main):
     r = run_main("--list-scenes")
     assert r.returncode == 0
