@@ -60,6 +60,10 @@ def parse(argv):
     if a.fps is not None and not 1 <= a.fps <= 240:
         fail(f"--fps {a.fps}: expected 1 to 240")
     window = not (a.headless or a.bench or a.list_scenes)
+    if window and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                            or os.environ.get("WAYLAND_DISPLAY")):
+        fail("no display to open a window on: record with --headless --out FILE.mp4 "
+             "(or run the app under Xvfb)")
     a.width = a.width or (1024 if window else 640)
     a.height = a.height or (768 if window else 480)
     for name in ("width", "height"):
@@ -132,10 +136,6 @@ def main(argv=None):
                                  compare_example=a.compare_example, seed=a.seed)
     if a.headless:
         return run_headless(a, sc, replay)
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
-                                                  or os.environ.get("WAYLAND_DISPLAY")):
-        fail("no display to open a window on: record with --headless --out FILE.mp4 "
-             "(or run the app under Xvfb)")
     from ui import app
     return app.run(sc, a, a.effective_sets)
 
