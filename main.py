@@ -60,10 +60,6 @@ def parse(argv):
     if a.fps is not None and not 1 <= a.fps <= 240:
         fail(f"--fps {a.fps}: expected 1 to 240")
     window = not (a.headless or a.bench or a.list_scenes)
-    if window and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
-                                                            or os.environ.get("WAYLAND_DISPLAY")):
-        fail("no display to open a window on: record with --headless --out FILE.mp4 "
-             "(or run the app under Xvfb)")
     a.width = a.width or (1024 if window else 640)
     a.height = a.height or (768 if window else 480)
     for name in ("width", "height"):
@@ -116,6 +112,10 @@ def main(argv=None):
         replay = read_replay(a.replay)
         a.scene, a.set = replay[0].get("scene", a.scene), list(replay[0].get("sets", [])) + a.set
     sc = load_scene(a)
+    if not (a.headless or a.bench) and sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        fail("no display to open a window on: record with --headless --out FILE.mp4 "
+             "(or run the app under Xvfb)")
     from cloth import grid, stability
     warning = stability.advice(grid.grid(sc), sc)
     if warning:
