@@ -22,7 +22,7 @@ import taichi as ti
 
 from . import grid, stability
 from .grid import chain
-from .scene import Scene
+from .scene import INTEGRATORS, Scene
 from .sim import Cloth, Unstable
 
 TIMES = (0.25, 0.5)                 # seconds at which errors are measured
@@ -115,7 +115,7 @@ def study(quick=False, log=print):
             key = sc.name + ("+provot" if provot else "")
             refs[key] = {"h": None if kref is None else FRAME / kref, "change_at_twice_h": change,
                          "times": list(TIMES)}
-            for integrator in ("explicit_euler", "symplectic_euler"):
+            for integrator in INTEGRATORS:
                 for k in ks:
                     r = run(sc, integrator, k, provot)
                     row = {"scene": sc.name, "integrator": integrator + ("+provot" if provot else ""),

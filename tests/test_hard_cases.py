@@ -7,6 +7,7 @@ import pytest
 
 import scenes
 from cloth import Box, Cloth, Drag, Unstable
+from cloth.scene import INTEGRATORS
 from cloth.grid import chain
 from cloth.script import DragScript
 from cloth.sim import SPEED_LIMIT
@@ -49,7 +50,7 @@ def test_springs_100_times_stiffer(name):
     assert outcome(c, 40, DragScript(c, stiff.drags)) in ("sane", "unstable")
 
 
-@pytest.mark.parametrize("integrator", ["explicit_euler", "symplectic_euler"])
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("name", scenes.ORDER)
 def test_one_step_per_frame(name, integrator):
     sc = dataclasses.replace(hard_scene(name), integrator=integrator, dt=1 / 60, substeps=1)
