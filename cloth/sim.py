@@ -376,21 +376,22 @@ class Cloth:
             ti.loop_config(serialize=self.serial_light)
             for s in range(self.colour_begin[c], self.colour_end[c]):
                 if self.spring_alive[s]:
-                    a, b = self.spring_a[s], self.spring_b[s]
-                    wa, wb = self.w[a], self.w[b]
-                    dc = strain_correction(self.x[a], self.x[b], wa, wb, self.spring_L[s], tau)
-                    self.x[a] += wa * dc
-                    self.x[b] -= wb * dc
+                    self.limit_spring(s, tau)
         if ti.static(self.features.tearing):
             # twins made by tearing belong to no colour: one serial pass
             ti.loop_config(serialize=True)
             for s in range(self.spring_count, self.live_springs[None]):
                 if self.spring_alive[s] and self.spring_family[s] != 2:
-                    a, b = self.spring_a[s], self.spring_b[s]
-                    wa, wb = self.w[a], self.w[b]
-                    dc = strain_correction(self.x[a], self.x[b], wa, wb, self.spring_L[s], tau)
-                    self.x[a] += wa * dc
-                    self.x[b] -= wb * dc
+                    self.limit_spring(s, tau)
+
+    @ti.func
+    def limit_spring(self, s, tau):
+        """Provot's correction of spring s, split by inverse mass (see strain_correction)."""
+        a, b = self.spring_a[s], self.spring_b[s]
+        wa, wb = self.w[a], self.w[b]
+        dc = strain_correction(self.x[a], self.x[b], wa, wb, self.spring_L[s], tau)
+        self.x[a] += wa * dc
+        self.x[b] -= wb * dc
 
     @ti.kernel
     def find_overstrained(self) -> ti.i32:
@@ -595,12 +596,17 @@ class Cloth:
     def velocities(self):
         return self.v.to_numpy()[: self.live_particles[None]]
 
+    def springs(self):
+        """Live spring slots as numpy: ends a, b, rest length L (float64), family, alive."""
+        S = self.live_springs[None]
+        return (self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S],
+                self.spring_L.to_numpy()[:S].astype(np.float64),
+                self.spring_family.to_numpy()[:S], self.spring_alive.to_numpy()[:S] == 1)
+
     def spring_strains(self, families=(0, 1, 2)):
         x = self.positions().astype(np.float64)
-        S = self.live_springs[None]
-        a, b = self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S]
-        L = self.spring_L.to_numpy()[:S].astype(np.float64)
-        keep = (self.spring_alive.to_numpy()[:S] == 1) & np.isin(self.spring_family.to_numpy()[:S], families)
+        a, b, L, fam, alive = self.springs()
+        keep = alive & np.isin(fam, families)
         d = np.linalg.norm(x[a[keep]] - x[b[keep]], axis=1)
         return d / np.maximum(L[keep], 1e-12) - 1.0
 
@@ -610,11 +616,7 @@ class Cloth:
         x = self.positions().astype(np.float64)
         v = self.velocities().astype(np.float64)
         m = self.m.to_numpy()[: len(x)].astype(np.float64)
-        S = self.live_springs[None]
-        a, b = self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S]
-        alive = self.spring_alive.to_numpy()[:S] == 1
-        L = self.spring_L.to_numpy()[:S].astype(np.float64)
-        fam = self.spring_family.to_numpy()[:S]
+        a, b, L, fam, alive = self.springs()
         ks = np.array([sc.ks, sc.ks_shear, sc.ks_bend])[fam] / np.maximum(L, 1e-12)
         length = np.linalg.norm(x[a] - x[b], axis=1)
         strain = np.where(alive, length / np.maximum(L, 1e-12) - 1.0, 0.0)

@@ -54,9 +54,7 @@ def mesh_problems(c):
         if len(t.fans(u)) > 1 and not t.pinned[u] and u not in c.held_ids:
             probs.append(f"bow-tie at {u}")
             break
-    S = c.live_springs[None]
-    a, b = c.spring_a.to_numpy()[:S], c.spring_b.to_numpy()[:S]
-    alive = c.spring_alive.to_numpy()[:S] == 1
+    a, b, _, _, alive = c.springs()
     if (a[alive] >= live).any() or (b[alive] >= live).any():
         probs.append("spring joins a dead particle")
     for s in np.nonzero(alive)[0]:
