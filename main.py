@@ -33,6 +33,8 @@ def parse(argv):
     p.add_argument("--out", help="video file (.mp4 or .gif) for --headless")
     p.add_argument("--bench", action="store_true", help="time the simulation (see README)")
     p.add_argument("--quick", action="store_true", help="with --bench: the short study")
+    p.add_argument("--scaling", action="store_true",
+                   help="with --bench: cost against cloth size, memory, and what each feature costs")
     p.add_argument("--json", help="with --bench: write the results as JSON")
     p.add_argument("--compare-example", action="store_true",
                    help="with --bench --scene drape: also time Taichi's own cloth example")
@@ -66,6 +68,10 @@ def parse(argv):
         v = getattr(a, name)
         if not 16 <= v <= 8192:
             fail(f"--{name} {v}: expected 16 to 8192 pixels")
+    if a.scaling and not a.bench:
+        fail("--scaling is a benchmark: use it as --bench --scaling")
+    if a.scaling and "--scene" in (sys.argv if argv is None else argv):
+        fail("--bench --scaling runs its own cloths: leave out --scene")
     if a.replay and not a.headless:
         fail("--replay plays a recording into a video: add --headless --out FILE")
     if a.record_input and (a.headless or a.bench):
@@ -127,6 +133,8 @@ def main(argv=None):
         fail(str(e))
     if a.bench:
         from cloth import bench
+        if a.scaling:
+            return bench.bench_scaling(arch, json_path=a.json)
         if "--scene" not in (sys.argv if argv is None else argv):
             os.makedirs("recordings", exist_ok=True)
             name = "work_precision_quick.png" if a.quick else "work_precision.png"

@@ -26,6 +26,7 @@ class Topology:
     triangles: np.ndarray     # (T, 3) particle indices, counter-clockwise seen from +normal
     grid_ij: np.ndarray       # (P, 2) grid coordinates, for colouring and lookup
     n: int = 0
+    bend_colours: list = None  # [(begin, end)] of the bend springs (XPBD visits them too)
 
     @property
     def rest_length(self) -> np.ndarray:
@@ -47,20 +48,22 @@ def grid(scene, rng=None) -> Topology:
 
     springs, family, colours = [], [], []
 
+    bend_colours = []
+
     def add(fam, di, dj, parity_axis):
-        """All springs (i, j)-(i+di, j+dj), split in two colours by the parity of one index."""
+        """All springs (i, j)-(i+di, j+dj), split in two colours by the parity of one index
+        (of index // 2 for bend springs, which reach two particles along)."""
         ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
         ok = (ii + di >= 0) & (ii + di < n) & (jj + dj >= 0) & (jj + dj < n)
         ii, jj = ii[ok], jj[ok]
-        key = (ii if parity_axis == 0 else jj) % 2
+        key = ((ii if parity_axis == 0 else jj) // (2 if fam == BEND else 1)) % 2
         for c in (0, 1):
             sel = key == c
             pairs = np.stack([idx(ii[sel], jj[sel]), idx(ii[sel] + di, jj[sel] + dj)], axis=1)
             start = sum(len(s) for s in springs)
             springs.append(pairs)
             family.append(np.full(len(pairs), fam))
-            if fam != BEND:
-                colours.append((start, start + len(pairs)))
+            (colours if fam != BEND else bend_colours).append((start, start + len(pairs)))
 
     add(STRUCTURAL, 1, 0, 0)
     add(STRUCTURAL, 0, 1, 1)
@@ -88,7 +91,7 @@ def grid(scene, rng=None) -> Topology:
         pinned[axis == end] = True
     mass = np.full(n * n, scene.mass / (n * n))
     return Topology(rest, mass, pinned, springs, family, colours, triangles,
-                    np.stack([i, j], axis=1).astype(np.int32), n)
+                    np.stack([i, j], axis=1).astype(np.int32), n, bend_colours)
 
 
 def chain(count, length, mass, pinned_first=True, axis=(0.0, -1.0, 0.0)) -> Topology:

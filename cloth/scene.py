@@ -9,7 +9,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-INTEGRATORS = ("explicit_euler", "symplectic_euler")
+INTEGRATORS = ("explicit_euler", "symplectic_euler", "implicit_euler", "xpbd")
+FORCE_INTEGRATORS = INTEGRATORS[:2]     # one force evaluation a step: the grid fast paths apply
 DRAG_MODELS = ("quadratic", "linear")
 
 
@@ -69,6 +70,10 @@ class Scene:
     tear_strain: float = 0.0    # strain at which a spring breaks; 0 switches tearing off
     tear_max_per_step: int = 8  # breaks a substep at most, worst first
     tear_capacity: float = 0.5  # spare particle slots for split vertices, as a fraction
+    tear_force: float = 0.0     # xpbd: constraint force (N, lambda / h^2) that breaks a spring; 0 off
+    cg_tol: float = 1e-4        # implicit_euler: CG stops when the residual fell by this factor
+    cg_iters: int = 100         # implicit_euler: CG iterations a step at most
+    xpbd_iters: int = 1         # xpbd: constraint sweeps a substep (small steps: 1)
     # placement: grid point (i, j) sits at origin + i*h*axis_u + j*h*axis_v, h = size/(n-1)
     origin: tuple = (-0.5, 1.0, 0.0)
     axis_u: tuple = (1.0, 0.0, 0.0)
@@ -210,6 +215,10 @@ PARAMS = {
     "tear_strain": Param(float, 0, 100, help="strain at which a spring breaks; 0 = off"),
     "tear_max_per_step": Param(int, 1, 100000, help="spring breaks a substep at most"),
     "tear_capacity": Param(float, 0, 10, help="spare particles for tearing, fraction of n^2"),
+    "tear_force": Param(float, 0, 1e12, help="xpbd: constraint force (N) that breaks a spring; 0 = off"),
+    "cg_tol": Param(float, 0, 1, lo_open=True, help="implicit_euler: relative CG tolerance"),
+    "cg_iters": Param(int, 1, 100000, help="implicit_euler: CG iterations a step at most"),
+    "xpbd_iters": Param(int, 1, 10000, help="xpbd: constraint sweeps a substep"),
     "friction": Param(float, 0, 10, help="Coulomb friction against colliders"),
     "thickness": Param(float, 0, 1, help="collision margin (m)"),
     "jitter": Param(float, 0, 100, help="random offset of the cloth at start (m)"),

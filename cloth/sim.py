@@ -11,11 +11,14 @@ import numpy as np
 import taichi as ti
 
 from . import grid as grid_mod
+from .lanes import Lanes, lane_width
+from .scene import FORCE_INTEGRATORS
 from .physics import (drag_force, project_box, project_sphere, spring_force,
                       strain_correction, sweep_box, wind_force)
 
-EXPLICIT, SYMPLECTIC = 0, 1
-INTEGRATOR_IDS = {"explicit_euler": EXPLICIT, "symplectic_euler": SYMPLECTIC}
+EXPLICIT, SYMPLECTIC, IMPLICIT, XPBD = 0, 1, 2, 3
+INTEGRATOR_IDS = {"explicit_euler": EXPLICIT, "symplectic_euler": SYMPLECTIC,
+                  "implicit_euler": IMPLICIT, "xpbd": XPBD}
 NO_PARTICLE = -1
 SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
 
@@ -24,6 +27,7 @@ SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integrat
 # Loops run serially below these sizes; on a GPU they always run in parallel.
 PARALLEL_MIN_HEAVY = 2048      # loops that gather over springs (per-element work ~ 12 springs)
 PARALLEL_MIN_LIGHT = 65536     # loops with a few flops per element
+PARALLEL_MIN_LANES = 65536     # lane substeps (cloth/lanes.py): below, a whole frame runs serially
 
 
 class Unstable(RuntimeError):
@@ -59,7 +63,9 @@ class Features:
                    drag=scene.drag > 0, quadratic_drag=scene.drag_model == "quadratic",
                    strain_limit=scene.strain_limit > 0 and scene.strain_iters > 0,
                    ground=scene.ground is not None, spheres=len(scene.spheres),
-                   boxes=len(scene.boxes), tearing=interactive or scene.tear_strain > 0)
+                   boxes=len(scene.boxes),
+                   tearing=interactive or scene.tear_strain > 0 or (
+                       scene.integrator == "xpbd" and scene.tear_force > 0))
 
 
 @ti.data_oriented
@@ -82,17 +88,30 @@ class Cloth:
         P, S = P0 + int(np.ceil(spare * P0)), S0 + int(np.ceil(spare * S0))
         self.capacity, self.spring_capacity = P, S
 
+        # A grid that cannot tear gathers its springs from fixed offsets (no lists to read),
+        # and without constraints between particles a substep is one pass (advance).
+        f = self.features
+        # implicit Euler and XPBD read per-spring lists (the app may switch to them: tearing
+        # is compiled in there, which keeps the lists anyway)
+        forces_only = scene.integrator in FORCE_INTEGRATORS
+        self.stencil = (_stencil(top, scene) if (topology is None and not f.tearing and forces_only)
+                        else None)
+        self.fused = not (f.strain_limit or f.tearing or f.wind) and forces_only
+        # Spring lists in fields: for Provot's sweeps, tearing and non-grid topologies; a grid
+        # without them keeps its springs in the stencil alone (stats read the numpy topology).
+        self.spring_lists = self.stencil is None or f.strain_limit
+
         # State that changes every step (SoA): positions (m), velocities (m/s), forces (N).
         self.x = ti.Vector.field(3, real, P)
         self.v = ti.Vector.field(3, real, P)
-        self.f = ti.Vector.field(3, real, P)
+        self.f = None if self.fused else ti.Vector.field(3, real, P)
         self.x_pre = ti.Vector.field(3, real, P) if self.features.strain_limit else None
         self.w = ti.field(real, P)            # inverse mass (1/kg); 0 = pinned or grabbed
         self.m = ti.field(real, P)            # mass (kg)
         self.live_particles = ti.field(ti.i32, ())
 
         # Springs: ends, rest length (m), family; `alive` lets tearing cut them.
-        Sf = max(1, S)
+        Sf = max(1, S) if self.spring_lists else 1
         self.live_springs = ti.field(ti.i32, ())
         self.spring_a = ti.field(ti.i32, Sf)
         self.spring_b = ti.field(ti.i32, Sf)
@@ -103,11 +122,15 @@ class Cloth:
         self.colour_begin = ti.field(ti.i32, ncol)
         self.colour_end = ti.field(ti.i32, ncol)
         self.colour_count = len(top.colours)
+        self.all_colours = list(top.colours) + list(top.bend_colours or [])   # XPBD's sweep
+        self.all_colour_begin = ti.field(ti.i32, max(1, len(self.all_colours)))
+        self.all_colour_end = ti.field(ti.i32, max(1, len(self.all_colours)))
+        self.implicit = self.xpbd = None      # their solvers' fields, made when first used
 
         # Per-particle adjacency, for gathers without float atomics (deterministic).
         deg = np.bincount(top.springs.ravel(), minlength=P) if S0 else np.zeros(P, int)
         self.max_springs = max(1, int(deg.max()) if P else 1) + (4 if spare else 0)
-        self.adj = ti.field(ti.i32, (P, self.max_springs))      # 2*spring + end, -1 empty
+        self.adj = ti.field(ti.i32, (P if self.spring_lists else 1, self.max_springs))  # 2s+end
         tdeg = np.bincount(top.triangles.ravel(), minlength=P) if T else np.zeros(P, int)
         self.max_tris = max(1, int(tdeg.max()) if T else 1)
         self.vt = ti.field(ti.i32, (P, self.max_tris))           # incident triangles, -1 empty
@@ -152,32 +175,40 @@ class Cloth:
             self.cand_strain = ti.field(real, self.candidate_capacity)
             self.n_cand = ti.field(ti.i32, ())
             self.tear_strain = ti.field(real, ())
-        # A grid that cannot tear gathers its springs from fixed offsets (no lists to read),
-        # and without constraints between particles a substep is one pass (advance).
-        self.stencil = _stencil(top, scene) if (topology is None and not self.features.tearing) else None
-        f = self.features
-        self.fused = not (f.strain_limit or f.tearing or f.wind)
-        if self.fused:
-            self.x_b = ti.Vector.field(3, real, P)
-            self.v_b = ti.Vector.field(3, real, P)
-        cpu = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+        arch = ti.lang.impl.current_cfg().arch
+        cpu = arch in (ti.x64, ti.arm64)
+        # On the CPU the fused substep of an untearable grid runs W particles an iteration
+        # (cloth/lanes.py); box colliders need the swept test and stay on the scalar path.
+        width = lane_width(arch, real, top.n) if self.fused and self.stencil and not f.boxes else None
+        self.serial_lanes = P < PARALLEL_MIN_LANES
+        self.lanes = Lanes(self, width) if width else None
+        # the second state buffer of `advance`; with lanes only a grabbed frame needs it
+        self.x_b = self.v_b = None
+        if self.fused and self.lanes is None:
+            self._second_buffer()
         self.serial_heavy = cpu and P < PARALLEL_MIN_HEAVY
         self.serial_light = cpu and max(P, S) < PARALLEL_MIN_LIGHT
+        widest = max([e - b for b, e in self.all_colours] or [0])
+        self.serial_colours = cpu and widest < PARALLEL_MIN_LIGHT     # one colour's springs
         self.frame = 0
         self.reset()
 
     # ---------------------------------------------------------------- set-up
+    def _second_buffer(self):
+        if self.x_b is None:
+            self.x_b = ti.Vector.field(3, self.real, self.capacity)
+            self.v_b = ti.Vector.field(3, self.real, self.capacity)
+
     def reset(self):
         top, sc = self.top, self.scene
         P, S, real = self.capacity, self.spring_capacity, self._np_real
         self.x.from_numpy(_pad(top.rest, P).astype(real))
         self.v.fill(0)
-        self.f.fill(0)
         self.m.from_numpy(_pad(top.mass, P).astype(real))
         self.w.from_numpy(_pad(np.where(top.pinned, 0.0, 1.0 / top.mass), P).astype(real))
         self.live_particles[None] = self.particle_count
         self.live_springs[None] = self.spring_count
-        if self.spring_count:
+        if self.spring_count and self.spring_lists:
             self.spring_a.from_numpy(_pad(top.springs[:, 0], S).astype(np.int32))
             self.spring_b.from_numpy(_pad(top.springs[:, 1], S).astype(np.int32))
             self.spring_L.from_numpy(_pad(top.rest_length, S).astype(real))
@@ -185,7 +216,10 @@ class Cloth:
             self.spring_alive.from_numpy(_pad(np.ones(self.spring_count, np.int32), S))
         for c, (b, e) in enumerate(top.colours):
             self.colour_begin[c], self.colour_end[c] = b, e
-        self.adj.from_numpy(_adjacency(top.springs, P, self.max_springs, encode_end=True))
+        for c, (b, e) in enumerate(self.all_colours):
+            self.all_colour_begin[c], self.all_colour_end[c] = b, e
+        if self.spring_lists:
+            self.adj.from_numpy(_adjacency(top.springs, P, self.max_springs, encode_end=True))
         self.vt.from_numpy(_adjacency(top.triangles, P, self.max_tris, encode_end=False))
         if self.triangle_count:
             self.tri.from_numpy(top.triangles.ravel().astype(np.int32))
@@ -249,13 +283,8 @@ class Cloth:
     def force_on(self, p, x: ti.template(), v: ti.template()):
         """F = gravity + drag + wind (seed eq. 3) + springs with dampers (seed eq. 4) on p,
         read from x, v only: gathered per particle, so thread order does not matter."""
-        xp, vp, mp = x[p], v[p], self.m[p]
-        fp = mp * self.gravity[None]
-        if ti.static(self.features.drag):
-            fp += drag_force(mp, vp, self.drag[None], self.features.quadratic_drag)
-        if ti.static(self.features.wind):
-            if self.wind_on[None]:
-                fp += wind_force(self.normal[p], vp, self.wind[None], self.wind_coeff[None])
+        xp, vp = x[p], v[p]
+        fp = self.external_force(p, vp)
         kd = self.kd[None]
         if ti.static(self.stencil):
             # untearable grid: neighbours and rest lengths follow from the grid offsets
@@ -278,6 +307,18 @@ class Cloth:
                 L = self.spring_L[s]
                 ks = self.k_family[None][self.spring_family[s]] / ti.max(L, 1e-12)
                 fp += spring_force(xp, x[q], vp, v[q], ks, kd, L)
+        return fp
+
+    @ti.func
+    def external_force(self, p, vp):
+        """Gravity, drag and wind on p (seed eq. 3)."""
+        mp = self.m[p]
+        fp = mp * self.gravity[None]
+        if ti.static(self.features.drag):
+            fp += drag_force(mp, vp, self.drag[None], self.features.quadratic_drag)
+        if ti.static(self.features.wind):
+            if self.wind_on[None]:
+                fp += wind_force(self.normal[p], vp, self.wind[None], self.wind_coeff[None])
         return fp
 
     @ti.func
@@ -368,21 +409,23 @@ class Cloth:
             xd[p], vd[p] = xs[p], vs[p]
 
     @ti.kernel
-    def limit_strain(self):
-        """One Gauss-Seidel sweep of Provot's strain limit over structural and shear springs,
-        colour by colour (no two springs of a colour share a particle: no races)."""
+    def limit_strain(self, sweeps: ti.template()):
+        """`sweeps` Gauss-Seidel sweeps of Provot's strain limit over structural and shear
+        springs, colour by colour (no two springs of a colour share a particle: no races),
+        in one kernel (one launch a substep)."""
         tau = self.strain_limit[None]
-        for c in ti.static(range(self.colour_count)):
-            ti.loop_config(serialize=self.serial_light)
-            for s in range(self.colour_begin[c], self.colour_end[c]):
-                if self.spring_alive[s]:
-                    self.limit_spring(s, tau)
-        if ti.static(self.features.tearing):
-            # twins made by tearing belong to no colour: one serial pass
-            ti.loop_config(serialize=True)
-            for s in range(self.spring_count, self.live_springs[None]):
-                if self.spring_alive[s] and self.spring_family[s] != 2:
-                    self.limit_spring(s, tau)
+        for _ in ti.static(range(sweeps)):
+            for c in ti.static(range(self.colour_count)):
+                ti.loop_config(serialize=self.serial_colours)
+                for s in range(self.colour_begin[c], self.colour_end[c]):
+                    if self.spring_alive[s]:
+                        self.limit_spring(s, tau)
+            if ti.static(self.features.tearing):
+                # twins made by tearing belong to no colour: one serial pass
+                ti.loop_config(serialize=True)
+                for s in range(self.spring_count, self.live_springs[None]):
+                    if self.spring_alive[s] and self.spring_family[s] != 2:
+                        self.limit_spring(s, tau)
 
     @ti.func
     def limit_spring(self, s, tau):
@@ -401,7 +444,7 @@ class Cloth:
         eps = self.tear_strain[None]
         ti.loop_config(serialize=self.serial_light)
         for s in range(self.live_springs[None]):
-            if self.spring_alive[s] and self.spring_family[s] != 2:
+            if eps > 0 and self.spring_alive[s] and self.spring_family[s] != 2:
                 L = self.spring_L[s]
                 e = (self.x[self.spring_a[s]] - self.x[self.spring_b[s]]).norm() / L - 1.0
                 if e > eps:
@@ -454,7 +497,9 @@ class Cloth:
             c = self.base_color[p]
             if strain_colors:
                 e = 0.0
-                for k in range(ti.static(self.max_springs)):
+                if ti.static(not self.spring_lists):
+                    e = self.stencil_strain(p)
+                for k in range(ti.static(self.max_springs if self.spring_lists else 0)):
                     code = self.adj[p, k]
                     if code >= 0:
                         s = code >> 1
@@ -464,6 +509,19 @@ class Cloth:
                 r = ti.min(ti.max(e / tear_strain, 0.0), 1.0)
                 c = (1.0 - r) * ti.Vector([0.2, 0.45, 0.95]) + r * ti.Vector([0.95, 0.15, 0.1])
             self.render_color[p] = c
+
+    @ti.func
+    def stencil_strain(self, p):
+        """Largest strain of p's structural springs, read from the grid stencil."""
+        n = ti.static(self.top.n)
+        i, j = p // n, p % n
+        e = 0.0
+        for o in ti.static(self.stencil):
+            if ti.static(o[2] == 0):
+                if 0 <= i + o[0] < n and 0 <= j + o[1] < n:
+                    d = (self.x[p] - self.x[p + o[0] * n + o[1]]).norm()
+                    e = ti.max(e, ti.cast(d / self.real(o[3]) - 1.0, ti.f32))
+        return e
 
     @ti.kernel
     def pick_triangle(self, o: ti.types.vector(3, ti.f32), d: ti.types.vector(3, ti.f32)) -> ti.i64:
@@ -506,23 +564,43 @@ class Cloth:
         """One substep; in fused mode `parity` says which buffer holds the state."""
         f = self.features
         if self.fused:
+            self._second_buffer()
             if parity == 0:
                 self.advance(self.x, self.v, self.x_b, self.v_b)
             else:
                 self.advance(self.x_b, self.v_b, self.x, self.v)
             return
+        sc = self.params
         if f.wind and self._wind_on:
             self.compute_normals()
-        self.accumulate_forces()
-        self.integrate()
-        if f.strain_limit:
-            for _ in range(self.params.strain_iters):
-                self.limit_strain()
-            self.correct_velocities()
+        if sc.integrator == "xpbd":
+            if self.xpbd is None:
+                from .xpbd import XPBD
+                self.xpbd = XPBD(self)
+            self.xpbd.predict()
+            for _ in range(sc.xpbd_iters):
+                self.xpbd.solve()
+            if f.strain_limit:          # before the velocities, which then include it
+                self.limit_strain(sc.strain_iters)
+            self.xpbd.velocities()
+        else:
+            if sc.integrator == "implicit_euler":
+                if self.implicit is None:
+                    from .implicit import Implicit
+                    self.implicit = Implicit(self)
+                self.implicit.step(sc.cg_tol, sc.cg_iters)
+            else:
+                self.accumulate_forces()
+                self.integrate()
+            if f.strain_limit:
+                self.limit_strain(sc.strain_iters)
+                self.correct_velocities()
         if f.ground or f.spheres or f.boxes:
             self.collide()
-        if f.tearing and self.params.tear_strain > 0:
+        if f.tearing and (sc.tear_strain > 0 or (sc.integrator == "xpbd" and sc.tear_force > 0)):
             n = self.find_overstrained()
+            if sc.integrator == "xpbd" and sc.tear_force > 0:
+                n = self.xpbd.find_overloaded(sc.tear_force)
             if n:
                 self.tearing.process(n)
 
@@ -532,6 +610,16 @@ class Cloth:
         sc = self.params
         g = self.grabbed[None]
         start = self._grab_from if g >= 0 else None
+        if self.lanes is not None and start is None:
+            self.lanes.gather(0)
+            if self.serial_lanes:
+                self.lanes.advance_lanes_frame(sc.substeps)
+            else:
+                for s in range(sc.substeps):
+                    self.lanes.advance_lanes(s % 2)
+            self.lanes.scatter(sc.substeps % 2)
+            self._end_frame()
+            return
         for s in range(sc.substeps):
             if start is not None:
                 self.grab_goal[None] = start + (self._grab_to - start) * ((s + 1) / sc.substeps)
@@ -540,6 +628,10 @@ class Cloth:
             self.copy_state(self.x_b, self.v_b, self.x, self.v)
         if start is not None:
             self._grab_from = self._grab_to
+        self._end_frame()
+
+    def _end_frame(self):
+        sc = self.params
         self.frame += 1
         self.time += sc.substeps * sc.dt
         bad = self.find_nonfinite()
@@ -590,6 +682,30 @@ class Cloth:
         self.grabbed[None] = NO_PARTICLE
 
     # ---------------------------------------------------------------- views and stats
+    def path(self):
+        """Which substep code runs: 'lanes xW' (cloth/lanes.py; 'serial' when a frame is one
+        serial kernel), 'one pass' (advance) or 'step by step' (one kernel a physical step)."""
+        if self.lanes is not None:
+            return f"lanes x{self.lanes.W}" + (" serial" if self.serial_lanes else "")
+        return "one pass" if self.fused else "step by step"
+
+    def memory(self):
+        """Bytes in Taichi fields (this cloth's and its lane buffers'), and the minimum a
+        cloth needs: positions and velocities (2 x 3 reals a particle), springs (two ends and
+        a rest length) and triangles (three indices)."""
+        total = 0
+        for owner in (self, self.lanes):
+            for f in vars(owner).values() if owner is not None else ():
+                if isinstance(f, ti.Field):
+                    size = f.dtype.to_bytes() if hasattr(f.dtype, "to_bytes") else _bytes(f.dtype)
+                    if isinstance(f, ti.MatrixField):
+                        size *= f.n * f.m
+                    total += size * int(np.prod(f.shape) if f.shape else 1)
+        r = np.dtype(self._np_real).itemsize
+        need = (6 * r * self.particle_count + (8 + r) * self.spring_count
+                + 12 * self.triangle_count)
+        return {"total": total, "minimum": need}
+
     def positions(self):
         return self.x.to_numpy()[: self.live_particles[None]]
 
@@ -598,6 +714,10 @@ class Cloth:
 
     def springs(self):
         """Live spring slots as numpy: ends a, b, rest length L (float64), family, alive."""
+        if not self.spring_lists:
+            top = self.top
+            return (top.springs[:, 0], top.springs[:, 1], top.rest_length, top.family,
+                    np.ones(len(top.springs), bool))
         S = self.live_springs[None]
         return (self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S],
                 self.spring_L.to_numpy()[:S].astype(np.float64),
@@ -678,6 +798,10 @@ def _stencil(top, scene):
             k = np.nonzero(sel)[0][(d[:, 0] == di) & (d[:, 1] == dj)][0]
             out += [(di, dj, fam, float(L[k])), (-di, -dj, fam, float(L[k]))]
     return tuple(out)
+
+
+def _bytes(dtype):
+    return {ti.f32: 4, ti.f64: 8, ti.i32: 4, ti.i64: 8, ti.u8: 1}[dtype]
 
 
 def _pad(a, n):

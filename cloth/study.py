@@ -75,7 +75,9 @@ def run(sc, integrator, k, provot, real=ti.f32, frames=30, timed=True, times=TIM
     except Unstable:
         return None
     strain = c.spring_strains((0, 1))
-    return {"snaps": snaps, "ms": statistics.median(ms[2:]) if len(ms) > 2 else None,
+    v = c.velocities().astype(np.float64)
+    m = c.m.to_numpy()[: len(v)].astype(np.float64)
+    return {"snaps": snaps, "kinetic_energy": float(0.5 * np.sum(m * np.sum(v * v, axis=1))), "ms": statistics.median(ms[2:]) if len(ms) > 2 else None,
             "max_strain": float(strain.max()) if len(strain) else 0.0,
             "p99_strain": float(np.percentile(strain, 99)) if len(strain) else 0.0,
             "energy_drift": (energy[-1] - energy[0]) / max(abs(energy[0]), 1e-12) if energy else 0.0,
@@ -83,10 +85,12 @@ def run(sc, integrator, k, provot, real=ti.f32, frames=30, timed=True, times=TIM
 
 
 def reference(sc, provot, log, k_min=1):
-    """(snapshots, k_ref, self-check change) of the float64 reference of the same model
-    (with or without Provot's limit)."""
+    """(snapshots, k_ref, self-check change, kinetic energy at the end) of the float64
+    reference of the same model (with or without Provot's limit)."""
     if sc.name == "spring":
-        return {t: exact_spring(t) for t in TIMES}, None, 0.0
+        w = math.sqrt(40.0 / 0.1)          # the exact motion's kinetic energy at 0.5 s
+        ke = 0.5 * 0.1 * (0.1 * w * math.sin(w * 0.5)) ** 2
+        return {t: exact_spring(t) for t in TIMES}, None, 0.0, ke
     h = stability.max_stable_dt(grid.grid(sc), dataclasses.replace(sc, integrator="symplectic_euler"))
     k = max(k_min, math.ceil(32 * FRAME / h))
     a = run(sc, "symplectic_euler", k, provot, ti.f64, timed=False)
@@ -95,7 +99,7 @@ def reference(sc, provot, log, k_min=1):
     log(f"  reference{' (Provot)' if provot else ''}: float64 symplectic Euler, "
         f"h = 1/{120 * k} s ({h * 120 * k:.0f}x below the limit {h:.3g} s); "
         f"at twice its step it moves by {change:.2e} of the size")
-    return b["snaps"], 2 * k, change
+    return b["snaps"], 2 * k, change, b["kinetic_energy"]
 
 
 def rms(a, b):
@@ -111,7 +115,7 @@ def study(quick=False, log=print):
         for provot in ((False, True) if sc.strain_limit > 0 else (False,)):
             # a first-order method's error is ~ C h: the reference must be far below the
             # smallest step of the sweep for its own error not to count
-            ref, kref, change = reference(sc, provot, log, k_min=16 * max(ks))
+            ref, kref, change, ref_ke = reference(sc, provot, log, k_min=16 * max(ks))
             key = sc.name + ("+provot" if provot else "")
             refs[key] = {"h": None if kref is None else FRAME / kref, "change_at_twice_h": change,
                          "times": list(TIMES)}
@@ -124,6 +128,9 @@ def study(quick=False, log=print):
                         err = max(rms(r["snaps"][t], ref[t]) for t in TIMES) / sc.size
                         # stable: bounded shape and no energy created (the model only loses it)
                         sane = err < 0.5 and r["max_strain"] < 1.0 and r["energy_drift"] < 0.5
+                        # artificial damping: the motion left at 0.5 s against the reference's
+                        row["kinetic_energy_vs_reference"] = (
+                            r["kinetic_energy"] / ref_ke if ref_ke > 0 else None)
                         row.update(ms_per_frame=r["ms"], error=err, max_strain=r["max_strain"],
                                    p99_strain=r["p99_strain"], energy_drift=r["energy_drift"],
                                    stable=bool(sane))
@@ -236,4 +243,7 @@ def table_row(r):
         return f"{r['integrator']:<24} h=1/{r['substeps'] * 60:<6} unstable"
     return (f"{r['integrator']:<24} h=1/{r['substeps'] * 60:<6} {r['ms_per_frame']:8.2f} ms  "
             f"error {r['error']:.2e}  max strain {r['max_strain']:.3f}  "
-            f"drift {r['energy_drift']:+.2e}  {'stable' if r['stable'] else 'UNSTABLE'}")
+            f"drift {r['energy_drift']:+.2e}  " +
+            (f"KE/ref {r['kinetic_energy_vs_reference']:.2f}  "
+             if r.get("kinetic_energy_vs_reference") is not None else "") +
+            f"{'stable' if r['stable'] else 'UNSTABLE'}")

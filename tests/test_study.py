@@ -6,7 +6,7 @@ from cloth import study
 
 def test_spring_errors_shrink_at_first_order_and_explicit_blows_up_at_large_steps():
     sc = study.spring_scene()
-    ref, _, _ = study.reference(sc, False, lambda s: None)
+    ref, _, _, _ = study.reference(sc, False, lambda s: None)
     errs = {}
     for k in (16, 32, 64):
         r = study.run(sc, "symplectic_euler", k, False)
@@ -21,6 +21,7 @@ def test_spring_errors_shrink_at_first_order_and_explicit_blows_up_at_large_step
 
 def test_reference_checks_itself_on_a_cloth():
     sc = study.hanging(6)
-    snaps, k, change = study.reference(sc, True, lambda s: None, k_min=64)
+    snaps, k, change, ke = study.reference(sc, True, lambda s: None, k_min=64)
+    assert ke > 0                    # the cloth still swings at 0.5 s: a damping yardstick
     assert k >= 128 and change < 1e-3
     assert set(snaps) == set(study.TIMES)

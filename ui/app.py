@@ -143,6 +143,21 @@ class App:
                 new = gui.slider_float(key, val, lo, max(hi, val))
                 if new != val:
                     changes[key] = new
+            if sc.integrator == "implicit_euler":
+                it = gui.slider_int("cg_iters", sc.cg_iters, 1, max(500, sc.cg_iters))
+                if it != sc.cg_iters:
+                    changes["cg_iters"] = it
+                solver = self.cloth.implicit
+                if solver is not None:
+                    gui.text(f"CG: {solver.iterations} iterations, residual {solver.residual:.1e}")
+            if sc.integrator == "xpbd":
+                it = gui.slider_int("xpbd_iters", sc.xpbd_iters, 1, max(50, sc.xpbd_iters))
+                if it != sc.xpbd_iters:
+                    changes["xpbd_iters"] = it
+                tf = gui.slider_float("tear_force N", float(sc.tear_force), 0.0,
+                                      max(100.0, sc.tear_force))
+                if tf != sc.tear_force:
+                    changes["tear_force"] = tf
             sub = gui.slider_int("substeps", sc.substeps, 1, max(200, sc.substeps))
             if sub != sc.substeps:
                 changes["substeps"], changes["dt"] = sub, sc.frame_time / sub

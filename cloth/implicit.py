@@ -1,0 +1,189 @@
+"""Implicit (backward) Euler, linearised as in Baraff and Witkin 1998 (the seed's eq. 10):
+
+    (M - h dF/dv - h^2 dF/dx) dv = h (F + h dF/dx v),    v += dv,  x += h v,
+
+solved matrix-free by conjugate gradient with a Jacobi preconditioner, in Taichi kernels (every
+backend). Pinned and held particles are constraints of Baraff-Witkin's filtered CG: their rows
+of the residual and the search direction are zero, so their dv stays at what the hand (or the
+pin) prescribes. Springs are read from the cloth's per-particle lists each solve, so nothing is
+cached across steps and a tear (new springs, split particles) needs no rebuild here.
+
+Spring Jacobians (x12 = x1 - x2, l = |x12|, u = x12 / l, k = ks / L):
+    dF1/dx1 = -k (u u^T + g (I - u u^T)),  g = max(0, 1 - L / l)
+    dF1/dv1 = -kd u u^T
+The exact geometric term has g = 1 - L / l, negative for a compressed spring, which makes the
+matrix indefinite (CG then diverges, Choi and Ko 2002); clamping it at 0 keeps
+A = M - h dF/dv - h^2 dF/dx symmetric positive definite. Drag and wind are taken explicitly
+(in F only): they are soft and need no implicit treatment.
+"""
+import taichi as ti
+
+BLOCK = 256        # particles per partial sum: reductions in a fixed order, so runs are identical
+
+
+@ti.data_oriented
+class Implicit:
+    def __init__(self, cloth):
+        self.c = cloth
+        P, real = cloth.capacity, cloth.real
+        self.real = real
+        self.dv = ti.Vector.field(3, real, P)       # the unknown
+        self.r = ti.Vector.field(3, real, P)        # residual
+        self.z = ti.Vector.field(3, real, P)        # preconditioned residual
+        self.d = ti.Vector.field(3, real, P)        # search direction
+        self.q = ti.Vector.field(3, real, P)        # A d
+        self.diag = ti.Vector.field(3, real, P)     # Jacobi preconditioner: diagonal of A
+        self.nblocks = max(1, -(-P // BLOCK))
+        self.partial = ti.field(real, self.nblocks)
+        self.iterations = 0                           # of the last solve
+        self.residual = 0.0                           # its relative preconditioned residual
+
+    # ---- one spring's blocks
+    @ti.func
+    def spring_terms(self, p, e):
+        """Neighbour q, direction u, and the coefficients of spring e (an adjacency code) at p:
+        h^2 dF/dx + h dF/dv = -(c1 u u^T + c2 I) and dF/dx = -(k1 u u^T + k2 I)."""
+        c = self.c
+        s = e >> 1
+        q = c.spring_b[s] if (e & 1) == 0 else c.spring_a[s]
+        L = c.spring_L[s]
+        k = c.k_family[None][c.spring_family[s]] / ti.max(L, 1e-12)
+        x12 = c.x[p] - c.x[q]
+        l = x12.norm()
+        u = ti.zero(x12)
+        g = l * 0.0                            # typed like the cloth's reals
+        if l > 1e-12:
+            u = x12 / l
+            g = ti.max(0.0, 1.0 - L / l)       # clamped geometric stiffness (see above)
+        h = c.dt[None]
+        k1, k2 = k * (1.0 - g), k * g
+        return q, u, h * c.kd[None] + h * h * k1, h * h * k2, k1, k2
+
+    # ---- kernels, one per stage of the solve
+    @ti.kernel
+    def prepare(self) -> ti.f64:
+        """Held particles take the hand's velocity; the right-hand side
+        b = h (F + h dF/dx v), the Jacobi diagonal, dv = 0, r = b (filtered), z = r / diag,
+        d = z. Returns r . z."""
+        c = self.c
+        h = c.dt[None]
+        ti.loop_config(serialize=c.serial_heavy)
+        for p in range(c.live_particles[None]):
+            if c.held[p]:
+                c.v[p] = (c.grab_goal[None] + c.hold_offset[p] - c.x[p]) / h
+        ti.loop_config(serialize=c.serial_heavy)
+        for p in range(c.live_particles[None]):
+            self.dv[p] = ti.zero(self.dv[p])
+            r = ti.zero(self.dv[p])
+            dg = ti.Vector([1.0, 1.0, 1.0], self.real) * c.m[p]
+            if c.w[p] > 0:
+                r = h * c.force_on(p, c.x, c.v)
+                for k in range(c.max_springs):
+                    e = c.adj[p, k]
+                    if e < 0:
+                        break
+                    q, u, c1, c2, k1, k2 = self.spring_terms(p, e)
+                    dvel = c.v[p] - c.v[q]
+                    r -= h * h * (k1 * u.dot(dvel) * u + k2 * dvel)
+                    dg += c1 * u * u + c2
+            self.r[p] = r
+            self.diag[p] = dg
+            self.z[p] = r / dg
+            self.d[p] = self.z[p]
+        return self.reduce_rz()
+
+    @ti.func
+    def reduce_rz(self):
+        c = self.c
+        ti.loop_config(serialize=c.serial_heavy)
+        for b in range(self.nblocks):
+            acc = ti.cast(0.0, self.real)
+            for p in range(b * BLOCK, ti.min((b + 1) * BLOCK, c.live_particles[None])):
+                acc += self.r[p].dot(self.z[p])
+            self.partial[b] = acc
+        return self.sum_partials()
+
+    @ti.func
+    def sum_partials(self):
+        total = ti.cast(0.0, ti.f64)
+        ti.loop_config(serialize=True)
+        for b in range(self.nblocks):
+            total += ti.cast(self.partial[b], ti.f64)
+        return total
+
+    @ti.kernel
+    def apply(self) -> ti.f64:
+        """q = A d with A = M + sum over springs of (c1 u u^T + c2 I) (d_p - d_q), filtered
+        (constrained rows are zero); returns d . q."""
+        c = self.c
+        ti.loop_config(serialize=c.serial_heavy)
+        for b in range(self.nblocks):
+            acc = ti.cast(0.0, self.real)
+            for p in range(b * BLOCK, ti.min((b + 1) * BLOCK, c.live_particles[None])):
+                out = ti.zero(self.d[p])
+                if c.w[p] > 0:
+                    dp = self.d[p]
+                    out = c.m[p] * dp
+                    for k in range(c.max_springs):
+                        e = c.adj[p, k]
+                        if e < 0:
+                            break
+                        q, u, c1, c2, k1, k2 = self.spring_terms(p, e)
+                        dd = dp - self.d[q]
+                        out += c1 * u.dot(dd) * u + c2 * dd
+                self.q[p] = out
+                acc += self.d[p].dot(out)
+            self.partial[b] = acc
+        return self.sum_partials()
+
+    @ti.kernel
+    def update(self, alpha: ti.f64) -> ti.f64:
+        """dv += alpha d, r -= alpha q, z = r / diag; returns r . z."""
+        c = self.c
+        a = ti.cast(alpha, self.real)
+        ti.loop_config(serialize=c.serial_light)
+        for p in range(c.live_particles[None]):
+            self.dv[p] += a * self.d[p]
+            self.r[p] -= a * self.q[p]
+            self.z[p] = self.r[p] / self.diag[p]
+        return self.reduce_rz()
+
+    @ti.kernel
+    def direction(self, beta: ti.f64):
+        c = self.c
+        b = ti.cast(beta, self.real)
+        ti.loop_config(serialize=c.serial_light)
+        for p in range(c.live_particles[None]):
+            self.d[p] = self.z[p] + b * self.d[p]
+
+    @ti.kernel
+    def finish(self):
+        """v += dv, x += h v (held particles land on the hand); x before constraints is kept
+        for Provot's velocity correction."""
+        c = self.c
+        h = c.dt[None]
+        ti.loop_config(serialize=c.serial_light)
+        for p in range(c.live_particles[None]):
+            if c.w[p] > 0 or c.held[p]:
+                c.v[p] += self.dv[p]
+                c.x[p] += h * c.v[p]
+            if ti.static(c.features.strain_limit):
+                c.x_pre[p] = c.x[p]
+
+    # ---- the solve
+    def step(self, tol, max_iter):
+        """One backward Euler step; CG stops when the preconditioned residual has fallen by
+        `tol` (relative, r.z / r0.z0 < tol^2) or after max_iter iterations."""
+        rz = rz0 = self.prepare()
+        k = 0
+        while k < max_iter and rz > tol * tol * rz0 and rz0 > 0:
+            dq = self.apply()
+            if dq <= 0:          # A is positive definite: only round-off gets here
+                break
+            rz_new = self.update(rz / dq)
+            self.direction(rz_new / rz)
+            rz = rz_new
+            k += 1
+        self.iterations = k
+        self.residual = (rz / rz0) ** 0.5 if rz0 > 0 else 0.0
+        self.finish()

@@ -1,0 +1,235 @@
+"""The one-pass substep of an untearable grid, W particles at a time (SIMD lanes on the CPU).
+
+Taichi's CPU backend compiles one particle per loop iteration and does not vectorise across
+iterations, but it does turn arithmetic on a W-wide ti.Vector into W-wide SIMD instructions
+(LLVM's SLP vectoriser). So here a loop iteration holds a whole "chunk": lane l of chunk
+(ib, j) is grid particle (l*R + ib, j), R = ceil(n / W) rows per lane. With rows striped that
+way, every spring of the grid stencil (di, dj) joins lane l of a chunk to lane l of chunk
+(ib + di, j + dj): whole vectors, no shuffles. Only where ib + di leaves [0, R) does the
+neighbour sit in the next lane; two ghost chunks above and below (the stencil reaches two rows)
+hold those, shifted by one lane, written by the iteration that computes them.
+
+State: component-wise (SoA) fields, each a W-vector per chunk, two buffers (ping-pong), so
+each substep reads one and writes the other and thread order cannot matter (as in
+Cloth.advance, whose physics this is, lane by lane). Between frames the state lives in the
+Cloth's ordinary fields; a frame gathers it in and scatters it back (two light passes).
+"""
+import numpy as np
+import taichi as ti
+
+from .physics import EPS
+
+GHOST = 2          # the stencil reaches two rows (bend springs)
+X, Y, Z, VX, VY, VZ = range(6)
+
+
+def lane_width(arch, real, n):
+    """W = 16 float32 lanes (AVX-512) or 8 float64 on the CPU; None where lanes do not apply:
+    on a GPU (its threads are the lanes already) or where a lane would hold under four rows."""
+    if arch not in (ti.x64, ti.arm64):
+        return None
+    w = 8 if real == ti.f64 else 16
+    while w > 1 and -(-n // w) < 2 * GHOST:      # ghosts would outnumber a lane's rows
+        w //= 2
+    return w if w >= 4 else None
+
+
+@ti.data_oriented
+class Lanes:
+    def __init__(self, cloth, width):
+        self.cloth = cloth
+        n, W = cloth.top.n, width
+        R = -(-n // W)
+        self.n, self.W, self.R = n, W, R
+        real = cloth.real
+        self.real = real
+        # s[buffer, component, GHOST + ib, GHOST + j]: x, y, z, vx, vy, vz of lane chunks
+        self.s = ti.Vector.field(W, real, (2, 6, R + 2 * GHOST, n + 2 * GHOST))
+        self.w = ti.Vector.field(W, real, (R, n))       # inverse mass; 0 pinned or padding
+        self.m = ti.Vector.field(W, real, (R, n))
+        # inside[GHOST + d, ib]: 1 in lane l if row l*R + ib + d lies in the grid, else 0
+        rows = np.arange(W)[None, :] * R + np.arange(R)[:, None]
+        d = np.arange(-GHOST, GHOST + 1)[:, None, None]
+        self.inside = ti.Vector.field(W, real, (2 * GHOST + 1, R))
+        self.inside.from_numpy(((rows + d >= 0) & (rows + d < n)).astype(cloth._np_real))
+
+    # ---- layout
+    @ti.func
+    def particle(self, ib, j, l):
+        """Grid particle of lane l in chunk (ib, j), or -1 for padding rows past n."""
+        i = l * self.R + ib
+        p = -1
+        if 0 <= i < self.n:
+            p = i * self.n + j
+        return p
+
+    @ti.kernel
+    def gather(self, b: ti.i32):
+        """Cloth fields -> lane buffer b (ghosts included), masses and inverse masses."""
+        ti.loop_config(serialize=self.cloth.serial_lanes)
+        for g, j in ti.ndrange(self.R + 2 * GHOST, self.n):
+            ib = g - GHOST
+            for l in ti.static(range(self.W)):
+                # a ghost row belongs to the neighbouring lane: i = l*R + ib covers it
+                i = l * self.R + ib
+                if 0 <= i < self.n:
+                    p = i * self.n + j
+                    for k in ti.static(range(3)):
+                        self.s[b, k, g, j + GHOST][l] = self.cloth.x[p][k]
+                        self.s[b, 3 + k, g, j + GHOST][l] = self.cloth.v[p][k]
+                    if 0 <= ib < self.R:
+                        self.w[ib, j][l] = self.cloth.w[p]
+                        self.m[ib, j][l] = self.cloth.m[p]
+                elif 0 <= ib < self.R:
+                    self.w[ib, j][l] = 0.0
+                    self.m[ib, j][l] = 0.0
+
+    @ti.kernel
+    def scatter(self, b: ti.i32):
+        """Lane buffer b -> the Cloth's x and v."""
+        ti.loop_config(serialize=self.cloth.serial_lanes)
+        for ib, j in ti.ndrange(self.R, self.n):
+            for l in ti.static(range(self.W)):
+                p = self.particle(ib, j, l)
+                if p >= 0:
+                    for k in ti.static(range(3)):
+                        self.cloth.x[p][k] = self.s[b, k, ib + GHOST, j + GHOST][l]
+                        self.cloth.v[p][k] = self.s[b, 3 + k, ib + GHOST, j + GHOST][l]
+
+    # ---- the substep
+    @ti.kernel
+    def advance_lanes(self, src: ti.i32):
+        """One substep, W particles an iteration; reads buffer src, writes 1 - src."""
+        for ib, j in ti.ndrange(self.R, self.n):
+            self.step_chunk(src, ib, j)
+        # ghosts in a pass of their own: stores of shifted lanes in the loop above would keep
+        # LLVM from vectorising it
+        ti.loop_config(serialize=True)
+        for k, e, j in ti.ndrange(6, GHOST, self.n):
+            self.exchange_ghosts(1 - src, k, e, j)
+
+    @ti.kernel
+    def advance_lanes_frame(self, substeps: ti.i32):
+        """All the substeps of a frame in one serial kernel, for cloths so small that a
+        parallel launch a substep would cost more than the work (state starts in buffer 0)."""
+        ti.loop_config(serialize=True)
+        for s in range(substeps):
+            for ib, j in ti.ndrange(self.R, self.n):
+                self.step_chunk(s % 2, ib, j)
+            for k, e, j in ti.ndrange(6, GHOST, self.n):
+                self.exchange_ghosts(1 - s % 2, k, e, j)
+
+    @ti.func
+    def exchange_ghosts(self, b, k, e, j):
+        """Each lane's copy of its neighbours' edge rows, shifted by one lane: below lane l's
+        first row sit lane l-1's last rows, above its last row lane l+1's first."""
+        R, gj = ti.static(self.R), j + GHOST
+        self.s[b, k, e, gj] = shift(self.s[b, k, R + e, gj], 1)
+        self.s[b, k, R + GHOST + e, gj] = shift(self.s[b, k, GHOST + e, gj], -1)
+
+    @ti.func
+    def step_chunk(self, src, ib, j):
+        """Chunk (ib, j) through one substep: gravity, drag (seed eq. 3), the grid's springs
+        with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), collision projection
+        (Mueller et al. 2007): Cloth.advance's physics, lane by lane."""
+        n = ti.static(self.n)
+        cl = self.cloth
+        dst = 1 - src
+        h = cl.dt[None]
+        explicit = cl.integrator[None] == 0
+        kd = cl.kd[None]
+        g = cl.gravity[None]
+        mu = cl.friction[None]
+        gi, gj = ib + GHOST, j + GHOST
+        x0, x1, x2 = self.s[src, X, gi, gj], self.s[src, Y, gi, gj], self.s[src, Z, gi, gj]
+        v0, v1, v2 = self.s[src, VX, gi, gj], self.s[src, VY, gi, gj], self.s[src, VZ, gi, gj]
+        m, w = self.m[ib, j], self.w[ib, j]
+        f0, f1, f2 = m * g[0], m * g[1], m * g[2]
+        if ti.static(cl.features.drag):
+            s = m * cl.drag[None]
+            if ti.static(cl.features.quadratic_drag):
+                s *= ti.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            f0 -= s * v0
+            f1 -= s * v1
+            f2 -= s * v2
+        for o in ti.static(cl.stencil):
+            di, dj, fam = ti.static(o[0], o[1], o[2])
+            L = self.real(o[3])
+            q, jq = gi + di, gj + dj
+            k = cl.k_family[None][fam] / L
+            dx = x0 - self.s[src, X, q, jq]
+            dy = x1 - self.s[src, Y, q, jq]
+            dz = x2 - self.s[src, Z, q, jq]
+            du = v0 - self.s[src, VX, q, jq]
+            dv = v1 - self.s[src, VY, q, jq]
+            dw = v2 - self.s[src, VZ, q, jq]
+            l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
+            inv = ti.rsqrt(l2)          # 1 / |x12|, one SIMD instruction
+            length = l2 * inv
+            # eq. 4 on particle 1: -(k (|x12| - L) + kd (v12 . u)) u, u = x12 / |x12|;
+            # at zero length x12 = 0 and the spring pushes nothing (as spring_force)
+            a = -(k * (length - L) + kd * (du * dx + dv * dy + dw * dz) * inv) * inv
+            # columns outside the grid are ghosts (zeros): a scalar mask, no branch
+            a *= self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+            f0 += a * dx
+            f1 += a * dy
+            f2 += a * dz
+        # symplectic Euler, or explicit (eq. 7: x advances with the old v); w = 0 holds
+        n0, n1, n2 = v0 + h * w * f0, v1 + h * w * f1, v2 + h * w * f2
+        y0 = x0 + h * ti.select(explicit, v0, n0)
+        y1 = x1 + h * ti.select(explicit, v1, n1)
+        y2 = x2 + h * ti.select(explicit, v2, n2)
+        if ti.static(cl.features.ground or cl.features.spheres):
+            y0, y1, y2, n0, n1, n2 = self.collide_lanes(y0, y1, y2, n0, n1, n2, w > 0, mu)
+        out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
+        for k in ti.static(range(6)):
+            self.s[dst, k, gi, gj] = out[k][1]
+
+    @ti.func
+    def collide_lanes(self, x0, x1, x2, v0, v1, v2, moving, mu):
+        """Ground and sphere projection with friction: collide_particle, lane by lane."""
+        cl = self.cloth
+        if ti.static(cl.features.ground):
+            gy = cl.ground_y[None]
+            hit = moving & (x1 < gy)
+            x1 = ti.select(hit, gy, x1)
+            into = hit & (v1 < 0)
+            vn = -v1
+            st = ti.sqrt(v0 * v0 + v2 * v2)
+            fr = ti.select(into & (st > EPS), ti.min(1.0, mu * vn / ti.max(st, EPS)), 0.0)
+            v1 = ti.select(into, 0.0, v1)
+            v0 -= fr * v0
+            v2 -= fr * v2
+        for i in ti.static(range(cl.features.spheres)):
+            ctr, rad = cl.sphere_c[i], cl.sphere_r[i]
+            dx, dy, dz = x0 - ctr[0], x1 - ctr[1], x2 - ctr[2]
+            l = ti.sqrt(dx * dx + dy * dy + dz * dz)
+            hit = moving & (l < rad)
+            far = l > EPS
+            inv = 1.0 / ti.max(l, EPS)
+            nx = ti.select(far, dx * inv, 0.0)
+            ny = ti.select(far, dy * inv, 1.0)
+            nz = ti.select(far, dz * inv, 0.0)
+            x0 = ti.select(hit, ctr[0] + rad * nx, x0)
+            x1 = ti.select(hit, ctr[1] + rad * ny, x1)
+            x2 = ti.select(hit, ctr[2] + rad * nz, x2)
+            # contact_velocity: remove the inward part, Coulomb friction on the rest
+            vn = v0 * nx + v1 * ny + v2 * nz
+            into = hit & (vn < 0)
+            u0, u1, u2 = v0 - vn * nx, v1 - vn * ny, v2 - vn * nz
+            st = ti.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+            fr = ti.select(st > EPS, ti.min(1.0, -mu * vn / ti.max(st, EPS)), 0.0)
+            v0 = ti.select(into, u0 - fr * u0, v0)
+            v1 = ti.select(into, u1 - fr * u1, v1)
+            v2 = ti.select(into, u2 - fr * u2, v2)
+        return x0, x1, x2, v0, v1, v2
+
+
+@ti.func
+def shift(a, by: ti.template()):
+    """Lanes moved by `by` (+1: lane l takes a[l - 1]); the lane shifted in is 0."""
+    r = ti.zero(a)
+    for l in ti.static(range(a.n)):
+        if ti.static(0 <= l - by < a.n):
+            r[l] = a[l - by]
+    return r
