@@ -454,6 +454,12 @@ class Cloth:
         return self.n_cand[None]
 
     @ti.kernel
+    def save_x_pre(self):
+        ti.loop_config(serialize=self.serial_light)
+        for p in range(self.live_particles[None]):
+            self.x_pre[p] = self.x[p]
+
+    @ti.kernel
     def correct_velocities(self):
         """After position constraints: v += (x - x_before) / h (Provot 1995; Mueller 2007)."""
         h = self.dt[None]
@@ -580,9 +586,11 @@ class Cloth:
             self.xpbd.predict()
             for _ in range(sc.xpbd_iters):
                 self.xpbd.solve()
-            if f.strain_limit:          # before the velocities, which then include it
-                self.limit_strain(sc.strain_iters)
             self.xpbd.velocities()
+            if f.strain_limit:          # then Provot, as after the other integrators
+                self.save_x_pre()
+                self.limit_strain(sc.strain_iters)
+                self.correct_velocities()
         else:
             if sc.integrator == "implicit_euler":
                 if self.implicit is None:

@@ -8,8 +8,9 @@ after a prediction with the external forces only (gravity, drag, wind); then v =
 Following "small steps" (Macklin et al. 2019) the default is one iteration a substep, with
 lambda reset each substep. Springs are visited colour by colour (no two springs of a colour
 share a particle: parallel without races, Gauss-Seidel across colours); bend springs have
-colours of their own. The spring dampers (kd) are not part of this model: XPBD's damping comes
-from the step itself and from drag. lambda / h^2 is the spring's force (N), which tearing reads.
+colours of their own. The spring dampers (kd) enter as XPBD's constraint damping (eq. 26 of the
+paper), so the model is the same as the other integrators'. lambda / h^2 is the spring's
+force (N), which tearing reads.
 """
 import taichi as ti
 
@@ -20,6 +21,9 @@ class XPBD:
         self.c = cloth
         self.lam = ti.field(cloth.real, max(1, cloth.spring_capacity))   # lambda (N s^2)
         self.x0 = ti.Vector.field(3, cloth.real, cloth.capacity)         # x at the step's start
+        # the constraints' corrections, kept apart: v = v_predicted + dx / h instead of
+        # (x - x0) / h, which in float32 loses the motion to round-off at small steps
+        self.dx = ti.Vector.field(3, cloth.real, cloth.capacity)
 
     @ti.kernel
     def predict(self):
@@ -30,6 +34,7 @@ class XPBD:
         for p in range(c.live_particles[None]):
             xp, vp = c.x[p], c.v[p]
             self.x0[p] = xp
+            self.dx[p] = ti.zero(xp)
             if c.w[p] > 0:
                 vp += h * c.w[p] * c.external_force(p, vp)
                 c.v[p], c.x[p] = vp, xp + h * vp
@@ -50,10 +55,16 @@ class XPBD:
         l = x12.norm()
         if l > 1e-12 and k > 0 and wa + wb > 0:
             alpha = 1.0 / (k * h * h)               # alpha~ = compliance / h^2
-            dl = (-(l - L) - alpha * self.lam[s]) / (wa + wb + alpha)
             u = x12 / l
+            # the damper kd as constraint damping (Macklin et al. 2016, eq. 26):
+            # gamma = alpha beta / h with alpha = 1/k, beta = kd
+            gamma = c.kd[None] / (k * h)
+            rate = u.dot(h * (c.v[a] - c.v[b]) + self.dx[a] - self.dx[b])   # u . (x - x0)
+            dl = (-(l - L) - alpha * self.lam[s] - gamma * rate) / ((1.0 + gamma) * (wa + wb) + alpha)
             c.x[a] += wa * dl * u
             c.x[b] -= wb * dl * u
+            self.dx[a] += wa * dl * u
+            self.dx[b] -= wb * dl * u
             self.lam[s] += dl
 
     @ti.kernel
@@ -75,12 +86,15 @@ class XPBD:
 
     @ti.kernel
     def velocities(self):
-        """v = (x - x_0) / h for free particles."""
+        """v = (x - x_0) / h: the predicted velocity plus the corrections over h for free
+        particles; held ones moved with the hand."""
         c = self.c
         h = c.dt[None]
         ti.loop_config(serialize=c.serial_light)
         for p in range(c.live_particles[None]):
-            if c.w[p] > 0 or c.held[p]:
+            if c.w[p] > 0:
+                c.v[p] += self.dx[p] / h
+            elif c.held[p]:
                 c.v[p] = (c.x[p] - self.x0[p]) / h
 
     @ti.kernel

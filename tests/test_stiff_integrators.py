@@ -130,3 +130,29 @@ def test_xpbd_tears_on_constraint_force():
         return c.tearing.breaks
     assert breaks(5.0) > 0
     assert breaks(1e3) == 0
+
+
+def test_xpbd_constraint_damping_decays_like_the_spring_damper():
+    # one spring with kd: as h shrinks XPBD's damped constraint (Macklin et al. 2016, eq. 26)
+    # loses energy as the force model does under symplectic Euler at the same small step
+    k, m, kd, h = 100.0, 1.0, 2.0, 1 / 6000
+    energies = {}
+    for integ in ("symplectic_euler", "xpbd"):
+        c = spring(k, m, h, integrator=integ, kd=kd, substeps=60)
+        e0 = energy_of_spring(c, k, m)
+        for _ in range(60):                    # 0.6 s
+            c.step()
+        energies[integ] = energy_of_spring(c, k, m) / e0
+    assert energies["symplectic_euler"] < 0.4          # the damper took most of it
+    assert energies["xpbd"] == pytest.approx(energies["symplectic_euler"], rel=0.02)
+
+
+def test_xpbd_in_float32_keeps_the_motion_at_small_steps():
+    # v from (x - x0) / h loses the motion to float32 round-off at small h; the corrections
+    # kept apart (v = v_predicted + dx / h) make float32 follow float64
+    from cloth import study
+    sc = study.hanging(8)
+    a = study.run(sc, "xpbd", 128, False, real=ti.f32, timed=False)
+    b = study.run(sc, "xpbd", 128, False, real=ti.f64, timed=False)
+    diff = max(study.rms(a["snaps"][t], b["snaps"][t]) for t in study.TIMES) / sc.size
+    assert diff < 1e-3
