@@ -7,7 +7,9 @@ iterations, but it does turn arithmetic on a W-wide ti.Vector into W-wide SIMD i
 way, every spring of the grid stencil (di, dj) joins lane l of a chunk to lane l of chunk
 (ib + di, j + dj): whole vectors, no shuffles. Only where ib + di leaves [0, R) does the
 neighbour sit in the next lane; two ghost chunks above and below (the stencil reaches two rows)
-hold those, shifted by one lane, written by the iteration that computes them.
+hold those, shifted by one lane, copied in a pass after each substep. Lanes whose neighbour row
+lies outside the grid, and columns past its edges, are masked (multiplied by 0), not branched
+on, so the loop body stays one block that LLVM can vectorise.
 
 State: component-wise (SoA) fields, each a W-vector per chunk, two buffers (ping-pong), so
 each substep reads one and writes the other and thread order cannot matter (as in

@@ -6,7 +6,9 @@ import math
 from PIL import Image, ImageDraw
 
 COLOURS = {"explicit_euler": (214, 96, 77), "explicit_euler+provot": (244, 165, 130),
-           "symplectic_euler": (33, 102, 172), "symplectic_euler+provot": (103, 169, 207)}
+           "symplectic_euler": (33, 102, 172), "symplectic_euler+provot": (103, 169, 207),
+           "implicit_euler": (27, 120, 55), "implicit_euler+provot": (127, 191, 123),
+           "xpbd": (118, 42, 131), "xpbd+provot": (194, 165, 207)}
 W, H, M = 440, 360, 58
 
 
@@ -53,7 +55,8 @@ def panel(draw, ox, rows, title):
             p = [a[i] + (b[i] - a[i]) * t / 10 for i in (0, 1)]
             q = [a[i] + (b[i] - a[i]) * (t + 1) / 10 for i in (0, 1)]
             draw.line([*p, *q], fill=(150, 150, 150), width=3)
-    for k, name in enumerate(sorted({r["integrator"] for r in rows})):
+    names = sorted({r["integrator"] for r in rows})
+    for k, name in enumerate(names):
         col = COLOURS.get(name, (0, 0, 0))
         pts = sorted((r["ms_per_frame"], r["error"]) for r in ok if r["integrator"] == name)
         pp = [px(*p) for p in pts]
@@ -67,9 +70,10 @@ def panel(draw, ox, rows, title):
                 y = 0.8 * M + 6
                 draw.line([x - 4, y - 4, x + 4, y + 4], fill=col, width=2)
                 draw.line([x - 4, y + 4, x + 4, y - 4], fill=col, width=2)
-        ly = 0.8 * M + 24 + 14 * k       # top right, under the row of crosses
-        draw.line([ox + W - 2.9 * M, ly, ox + W - 2.6 * M, ly], fill=col, width=3)
-        draw.text((ox + W - 2.5 * M, ly - 6), name.replace("_euler", ""), fill=(40, 40, 40))
+        # bottom left: fast and accurate at once, the corner no method reaches
+        ly = H - M - 10 - 14 * (len(names) - 1 - k)
+        draw.line([ox + M + 8, ly, ox + M + 26, ly], fill=col, width=3)
+        draw.text((ox + M + 30, ly - 6), name.replace("_euler", ""), fill=(40, 40, 40))
 
 
 def work_precision(result, path, machine=""):
