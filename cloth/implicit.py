@@ -77,7 +77,7 @@ class Implicit:
             r = ti.zero(self.dv[p])
             dg = ti.Vector([1.0, 1.0, 1.0], self.real) * c.m[p]
             if c.w[p] > 0:
-                r = h * c.force_on(p, c.x, c.v)
+                r = h * c.force_on(p, c.x, c.v, None)   # lists: the Jacobians read them too
                 for k in range(c.max_springs):
                     e = c.adj[p, k]
                     if e < 0:

@@ -97,6 +97,8 @@ class Cloth:
         self.stencil = (_stencil(top, scene) if (topology is None and not f.tearing and forces_only)
                         else None)
         self.fused = not (f.strain_limit or f.tearing or f.wind) and forces_only
+        # a grid that can tear gathers from the stencil too while nothing has torn
+        self.grid_stencil = _stencil(top, scene) if topology is None else None
         # Spring lists in fields: for Provot's sweeps, tearing and non-grid topologies; a grid
         # without them keeps its springs in the stencil alone (stats read the numpy topology).
         self.spring_lists = self.stencil is None or f.strain_limit
@@ -280,17 +282,18 @@ class Cloth:
 
     # ---- the physics of one particle, shared by the step-by-step kernels and `advance`
     @ti.func
-    def force_on(self, p, x: ti.template(), v: ti.template()):
+    def force_on(self, p, x: ti.template(), v: ti.template(), stencil: ti.template()):
         """F = gravity + drag + wind (seed eq. 3) + springs with dampers (seed eq. 4) on p,
-        read from x, v only: gathered per particle, so thread order does not matter."""
+        read from x, v only: gathered per particle, so thread order does not matter.
+        `stencil`: the grid's spring offsets, or None to read the per-particle lists."""
         xp, vp = x[p], v[p]
         fp = self.external_force(p, vp)
         kd = self.kd[None]
-        if ti.static(self.stencil):
-            # untearable grid: neighbours and rest lengths follow from the grid offsets
+        if ti.static(stencil):
+            # an intact grid: neighbours and rest lengths follow from the grid offsets
             n = ti.static(self.top.n)
             i, j = p // n, p % n
-            for o in ti.static(self.stencil):
+            for o in ti.static(stencil):
                 di, dj, fam = ti.static(o[0], o[1], o[2])
                 L = self.real(o[3])     # a typed constant: full precision in a float64 cloth
                 if 0 <= i + di < n and 0 <= j + dj < n:
@@ -363,12 +366,12 @@ class Cloth:
 
     # ---- kernels, one per physical step
     @ti.kernel
-    def accumulate_forces(self):
+    def accumulate_forces(self, stencil: ti.template()):
         """Forces into f before any velocity changes (see force_on)."""
         ti.loop_config(serialize=self.serial_heavy)
         for p in range(self.live_particles[None]):
             if self.w[p] > 0:
-                self.f[p] = self.force_on(p, self.x, self.v)
+                self.f[p] = self.force_on(p, self.x, self.v, stencil)
 
     @ti.kernel
     def integrate(self):
@@ -396,7 +399,7 @@ class Cloth:
             xp, vp = xs[p], vs[p]
             fp = ti.zero(xp)
             if self.w[p] > 0:
-                fp = self.force_on(p, xs, vs)
+                fp = self.force_on(p, xs, vs, self.stencil)
             xp, vp = self.integrate_particle(p, xp, vp, fp, h, explicit)
             if self.w[p] > 0:
                 xp, vp = self.collide_particle(xp, vp, mu)
@@ -598,7 +601,9 @@ class Cloth:
                     self.implicit = Implicit(self)
                 self.implicit.step(sc.cg_tol, sc.cg_iters)
             else:
-                self.accumulate_forces()
+                # a tearable grid reads the stencil until its first tear, then the lists
+                self.accumulate_forces(self.stencil if self.stencil is not None else
+                                       self.grid_stencil if self.topology_version == 0 else None)
                 self.integrate()
             if f.strain_limit:
                 self.limit_strain(sc.strain_iters)

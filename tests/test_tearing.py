@@ -137,3 +137,17 @@ def test_background_shows_through_a_tear(which):
     assert len(rows) >= 3, "no band of background through the cut"
     cloth_rows = np.nonzero((~is_bg(torn)).sum(1) > 40)[0]
     assert cloth_rows.min() < rows.min() and cloth_rows.max() > rows.max()   # cloth both sides
+
+
+def test_tearing_on_with_nothing_tearing_moves_the_cloth_exactly_as_tearing_off():
+    # until the first tear a tearable grid gathers its forces from the grid stencil, the same
+    # arithmetic as a cloth that cannot tear; after it, from the spring lists tearing edits
+    base = small(scenes.load("tear"), n=16, drags=())
+    off = Cloth(dataclasses.replace(base, tear_strain=0.0).validate())
+    idle = Cloth(dataclasses.replace(base, tear_strain=5.0).validate())     # never reached
+    for _ in range(20):
+        off.step()
+        idle.step()
+    assert idle.tearing.breaks == 0
+    assert np.array_equal(off.positions(), idle.positions())
+    assert np.array_equal(off.velocities(), idle.velocities())
