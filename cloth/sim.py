@@ -449,8 +449,10 @@ class Cloth:
         for s in range(self.live_springs[None]):
             if eps > 0 and self.spring_alive[s] and self.spring_family[s] != 2:
                 L = self.spring_L[s]
-                e = (self.x[self.spring_a[s]] - self.x[self.spring_b[s]]).norm() / L - 1.0
-                if e > eps:
+                d = self.x[self.spring_a[s]] - self.x[self.spring_b[s]]
+                lim = (1.0 + eps) * L
+                if d.dot(d) > lim * lim:       # e > eps without a root for the springs that pass
+                    e = d.norm() / L - 1.0
                     k = ti.atomic_add(self.n_cand[None], 1)
                     if k < self.candidate_capacity:
                         self.cand[k], self.cand_strain[k] = s, e
