@@ -157,6 +157,7 @@ class Cloth:
         self.grab_goal = ti.Vector.field(3, real, ())
         self.bad = ti.field(ti.i32, ())
         self.pick_key = ti.field(ti.i64, ())
+        self.intact = ti.field(ti.i32, ())              # 1 until the first tear
 
         f = self.features
         self.sphere_c = ti.Vector.field(3, real, max(1, f.spheres))
@@ -239,6 +240,7 @@ class Cloth:
         self.frame = 0
         self.time = 0.0
         self.topology_version = 0
+        self._intact = self.intact[None] = 1
         if self.features.tearing:
             from .tearing import Tearing
             self.tearing = Tearing(self)
@@ -285,31 +287,52 @@ class Cloth:
     def force_on(self, p, x: ti.template(), v: ti.template(), stencil: ti.template()):
         """F = gravity + drag + wind (seed eq. 3) + springs with dampers (seed eq. 4) on p,
         read from x, v only: gathered per particle, so thread order does not matter.
-        `stencil`: the grid's spring offsets, or None to read the per-particle lists."""
-        xp, vp = x[p], v[p]
+        `stencil`: the grid's spring offsets, or None to read the per-particle lists. A grid
+        that can tear reads the stencil while it is intact and the lists after its first
+        tear: a branch at run time, so the first tear compiles nothing."""
+        vp = v[p]
         fp = self.external_force(p, vp)
-        kd = self.kd[None]
-        if ti.static(stencil):
-            # an intact grid: neighbours and rest lengths follow from the grid offsets
-            n = ti.static(self.top.n)
-            i, j = p // n, p % n
-            for o in ti.static(stencil):
-                di, dj, fam = ti.static(o[0], o[1], o[2])
-                L = self.real(o[3])     # a typed constant: full precision in a float64 cloth
-                if 0 <= i + di < n and 0 <= j + dj < n:
-                    q = p + di * n + dj
-                    k = self.k_family[None][fam] / L
-                    fp += spring_force(xp, x[q], vp, v[q], k, kd, L)
+        if ti.static(stencil and self.features.tearing):
+            if self.intact[None]:
+                fp += self.stencil_springs(p, x, v, stencil)
+            else:
+                fp += self.list_springs(p, x, v)
+        elif ti.static(stencil):
+            fp += self.stencil_springs(p, x, v, stencil)
         else:
-            for k in range(self.max_springs):      # packed lists: -1 ends them
-                e = self.adj[p, k]
-                if e < 0:
-                    break
-                s = e >> 1
-                q = self.spring_b[s] if (e & 1) == 0 else self.spring_a[s]
-                L = self.spring_L[s]
-                ks = self.k_family[None][self.spring_family[s]] / ti.max(L, 1e-12)
-                fp += spring_force(xp, x[q], vp, v[q], ks, kd, L)
+            fp += self.list_springs(p, x, v)
+        return fp
+
+    @ti.func
+    def stencil_springs(self, p, x: ti.template(), v: ti.template(), stencil: ti.template()):
+        """Springs of an intact grid: neighbours and rest lengths follow from the offsets."""
+        n = ti.static(self.top.n)
+        i, j = p // n, p % n
+        xp, vp, kd = x[p], v[p], self.kd[None]
+        fp = ti.zero(xp)
+        for o in ti.static(stencil):
+            di, dj, fam = ti.static(o[0], o[1], o[2])
+            L = self.real(o[3])     # a typed constant: full precision in a float64 cloth
+            if 0 <= i + di < n and 0 <= j + dj < n:
+                q = p + di * n + dj
+                k = self.k_family[None][fam] / L
+                fp += spring_force(xp, x[q], vp, v[q], k, kd, L)
+        return fp
+
+    @ti.func
+    def list_springs(self, p, x: ti.template(), v: ti.template()):
+        """Springs from p's packed list (-1 ends it), as tearing leaves them."""
+        xp, vp, kd = x[p], v[p], self.kd[None]
+        fp = ti.zero(xp)
+        for k in range(self.max_springs):
+            e = self.adj[p, k]
+            if e < 0:
+                break
+            s = e >> 1
+            q = self.spring_b[s] if (e & 1) == 0 else self.spring_a[s]
+            L = self.spring_L[s]
+            ks = self.k_family[None][self.spring_family[s]] / ti.max(L, 1e-12)
+            fp += spring_force(xp, x[q], vp, v[q], ks, kd, L)
         return fp
 
     @ti.func
@@ -364,9 +387,33 @@ class Cloth:
             xp, vp = project_box(xp, vp, self.box_lo[i], self.box_hi[i], mu)
         return xp, vp
 
-    # ---- kernels, one per physical step
+    # ---- kernels, one per physical step; each is a pass (a ti.func) so that `force_substep`
+    # can run a whole substep of them in one launch
+    @ti.kernel
+    def force_substep(self, stencil: ti.template(), sweeps: ti.template(),
+                      tear: ti.template()) -> ti.i32:
+        """One substep of explicit or symplectic Euler with constraints, each physical step a
+        pass of its own, in order: forces, integration, Provot's sweeps and the velocity
+        correction, collisions, the tear check (returns its candidates). One launch instead of
+        six: on the CPU the launches cost more than a small cloth's work."""
+        self.accumulate_forces_pass(stencil)
+        self.integrate_pass()
+        if ti.static(sweeps > 0):
+            self.limit_strain_pass(sweeps)
+            self.correct_velocities_pass()
+        if ti.static(self.features.ground or self.features.spheres or self.features.boxes):
+            self.collide_pass()
+        n = 0
+        if ti.static(tear):
+            n = self.find_overstrained_pass()
+        return n
+
     @ti.kernel
     def accumulate_forces(self, stencil: ti.template()):
+        self.accumulate_forces_pass(stencil)
+
+    @ti.func
+    def accumulate_forces_pass(self, stencil: ti.template()):
         """Forces into f before any velocity changes (see force_on)."""
         ti.loop_config(serialize=self.serial_heavy)
         for p in range(self.live_particles[None]):
@@ -375,6 +422,10 @@ class Cloth:
 
     @ti.kernel
     def integrate(self):
+        self.integrate_pass()
+
+    @ti.func
+    def integrate_pass(self):
         """x, v from the forces in f (see integrate_particle)."""
         h = self.dt[None]
         explicit = self.integrator[None] == EXPLICIT
@@ -413,6 +464,10 @@ class Cloth:
 
     @ti.kernel
     def limit_strain(self, sweeps: ti.template()):
+        self.limit_strain_pass(sweeps)
+
+    @ti.func
+    def limit_strain_pass(self, sweeps: ti.template()):
         """`sweeps` Gauss-Seidel sweeps of Provot's strain limit over structural and shear
         springs, colour by colour (no two springs of a colour share a particle: no races),
         in one kernel (one launch a substep)."""
@@ -441,6 +496,10 @@ class Cloth:
 
     @ti.kernel
     def find_overstrained(self) -> ti.i32:
+        return self.find_overstrained_pass()
+
+    @ti.func
+    def find_overstrained_pass(self):
         """Structural and shear springs still stretched past tear_strain at the end of the
         substep: Provot's limit could not pull them back, so they are overloaded."""
         self.n_cand[None] = 0
@@ -466,6 +525,10 @@ class Cloth:
 
     @ti.kernel
     def correct_velocities(self):
+        self.correct_velocities_pass()
+
+    @ti.func
+    def correct_velocities_pass(self):
         """After position constraints: v += (x - x_before) / h (Provot 1995; Mueller 2007)."""
         h = self.dt[None]
         ti.loop_config(serialize=self.serial_light)
@@ -475,6 +538,10 @@ class Cloth:
 
     @ti.kernel
     def collide(self):
+        self.collide_pass()
+
+    @ti.func
+    def collide_pass(self):
         """Collisions for every free particle (see collide_particle)."""
         mu = self.friction[None]
         ti.loop_config(serialize=self.serial_light)
@@ -573,7 +640,7 @@ class Cloth:
     # ---------------------------------------------------------------- stepping
     def substep(self, parity=0):
         """One substep; in fused mode `parity` says which buffer holds the state."""
-        f = self.features
+        f, sc = self.features, self.params
         if self.fused:
             self._second_buffer()
             if parity == 0:
@@ -581,9 +648,17 @@ class Cloth:
             else:
                 self.advance(self.x_b, self.v_b, self.x, self.v)
             return
-        sc = self.params
         if f.wind and self._wind_on:
             self.compute_normals()
+        if sc.integrator in FORCE_INTEGRATORS:
+            if self.topology_version and self.features.tearing and self._intact:
+                self._intact = self.intact[None] = 0      # torn: the lists from now on
+            stencil = self.stencil if self.stencil is not None else self.grid_stencil
+            n = self.force_substep(stencil, sc.strain_iters if f.strain_limit else 0,
+                                   bool(f.tearing and sc.tear_strain > 0))
+            if n:
+                self.tearing.process(n)
+            return
         if sc.integrator == "xpbd":
             if self.xpbd is None:
                 from .xpbd import XPBD
@@ -594,22 +669,14 @@ class Cloth:
             self.xpbd.velocities()
             if f.strain_limit:          # then Provot, as after the other integrators
                 self.save_x_pre()
-                self.limit_strain(sc.strain_iters)
-                self.correct_velocities()
         else:
-            if sc.integrator == "implicit_euler":
-                if self.implicit is None:
-                    from .implicit import Implicit
-                    self.implicit = Implicit(self)
-                self.implicit.step(sc.cg_tol, sc.cg_iters)
-            else:
-                # a tearable grid reads the stencil until its first tear, then the lists
-                self.accumulate_forces(self.stencil if self.stencil is not None else
-                                       self.grid_stencil if self.topology_version == 0 else None)
-                self.integrate()
-            if f.strain_limit:
-                self.limit_strain(sc.strain_iters)
-                self.correct_velocities()
+            if self.implicit is None:
+                from .implicit import Implicit
+                self.implicit = Implicit(self)
+            self.implicit.step(sc.cg_tol, sc.cg_iters)      # writes x_pre
+        if f.strain_limit:
+            self.limit_strain(sc.strain_iters)
+            self.correct_velocities()
         if f.ground or f.spheres or f.boxes:
             self.collide()
         if f.tearing and (sc.tear_strain > 0 or (sc.integrator == "xpbd" and sc.tear_force > 0)):
