@@ -469,21 +469,35 @@ class Cloth:
     @ti.func
     def limit_strain_pass(self, sweeps: ti.template()):
         """`sweeps` Gauss-Seidel sweeps of Provot's strain limit over structural and shear
-        springs, colour by colour (no two springs of a colour share a particle: no races),
-        in one kernel (one launch a substep)."""
+        springs, colour by colour (no two springs of a colour share a particle: no races).
+        Small colours run as one serial loop over the sweeps; colours worth threads get one
+        parallel loop each, the sweeps unrolled (more code to compile, so only there)."""
         tau = self.strain_limit[None]
-        for _ in ti.static(range(sweeps)):
-            for c in ti.static(range(self.colour_count)):
-                ti.loop_config(serialize=self.serial_colours)
-                for s in range(self.colour_begin[c], self.colour_end[c]):
-                    if self.spring_alive[s]:
-                        self.limit_spring(s, tau)
-            if ti.static(self.features.tearing):
-                # twins made by tearing belong to no colour: one serial pass
+        if ti.static(self.serial_colours):
+            ti.loop_config(serialize=True)
+            for _ in range(sweeps):
+                for c in ti.static(range(self.colour_count)):
+                    for s in range(self.colour_begin[c], self.colour_end[c]):
+                        if self.spring_alive[s]:
+                            self.limit_spring(s, tau)
+                self.limit_twins(tau)
+        else:
+            for _ in ti.static(range(sweeps)):
+                for c in ti.static(range(self.colour_count)):
+                    for s in range(self.colour_begin[c], self.colour_end[c]):
+                        if self.spring_alive[s]:
+                            self.limit_spring(s, tau)
                 ti.loop_config(serialize=True)
-                for s in range(self.spring_count, self.live_springs[None]):
-                    if self.spring_alive[s] and self.spring_family[s] != 2:
-                        self.limit_spring(s, tau)
+                for _k in range(1):
+                    self.limit_twins(tau)
+
+    @ti.func
+    def limit_twins(self, tau):
+        """Twins made by tearing belong to no colour: one serial pass (inside a serial loop)."""
+        if ti.static(self.features.tearing):
+            for s in range(self.spring_count, self.live_springs[None]):
+                if self.spring_alive[s] and self.spring_family[s] != 2:
+                    self.limit_spring(s, tau)
 
     @ti.func
     def limit_spring(self, s, tau):

@@ -50,6 +50,11 @@ class Tearing:
         self.reserve = min(8, max(1, (self.capacity - P) // 4))
         self.breaks = 0             # springs that passed tear_strain and split a vertex
         self.max_per_step = c.scene.tear_max_per_step
+        # Taichi compiles a copy kernel per field on its first to_numpy/from_numpy: do those
+        # now, with the unchanged state, not in the frame of the first tear (a ~0.25 s stall)
+        c.cand.to_numpy()
+        c.cand_strain.to_numpy()
+        self.write_fields(c.x.to_numpy(), c.v.to_numpy())
 
     # ------------------------------------------------------------ per substep
     def process(self, n_candidates):
@@ -272,6 +277,10 @@ class Tearing:
 
     # ------------------------------------------------------------ back to the fields
     def push(self, x, v):
+        self.write_fields(x, v)
+        self.cloth.topology_version += 1
+
+    def write_fields(self, x, v):
         c = self.cloth
         c.x.from_numpy(x)
         c.v.from_numpy(v)
@@ -291,4 +300,3 @@ class Tearing:
         c.base_color.from_numpy(self.color)
         c.live_particles[None] = self.count
         c.live_springs[None] = self.springs
-        c.topology_version += 1
