@@ -33,6 +33,8 @@ def parse(argv):
     p.add_argument("--out", help="video file (.mp4 or .gif) for --headless")
     p.add_argument("--bench", action="store_true", help="time the simulation (see README)")
     p.add_argument("--quick", action="store_true", help="with --bench: the short study")
+    p.add_argument("--profile", action="store_true",
+                   help="with --bench --scene: also print Taichi's kernel profile of the timed frames")
     p.add_argument("--scaling", action="store_true",
                    help="with --bench: cost against cloth size, memory, and what each feature costs")
     p.add_argument("--json", help="with --bench: write the results as JSON")
@@ -68,6 +70,8 @@ def parse(argv):
         v = getattr(a, name)
         if not 16 <= v <= 8192:
             fail(f"--{name} {v}: expected 16 to 8192 pixels")
+    if a.profile and not (a.bench and "--scene" in (sys.argv if argv is None else argv)):
+        fail("--profile profiles one scene's simulation: use it as --bench --scene NAME --profile")
     if a.scaling and not a.bench:
         fail("--scaling is a benchmark: use it as --bench --scaling")
     if a.scaling and "--scene" in (sys.argv if argv is None else argv):
@@ -128,7 +132,7 @@ def main(argv=None):
         print(warning, file=sys.stderr)
     from cloth.runtime import BackendUnavailable, init
     try:
-        arch = init(a.arch)
+        arch = init(a.arch, kernel_profiler=a.profile)
     except BackendUnavailable as e:
         fail(str(e))
     if a.bench:
@@ -141,7 +145,8 @@ def main(argv=None):
             return bench.bench_study(quick=a.quick, json_path=a.json,
                                      plot_path=os.path.join("recordings", name))
         return bench.bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
-                                 compare_example=a.compare_example, seed=a.seed)
+                                 compare_example=a.compare_example, seed=a.seed,
+                                 profile=a.profile)
     if a.headless:
         return run_headless(a, sc, replay)
     from ui import app

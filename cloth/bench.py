@@ -12,6 +12,7 @@ import time
 import numpy as np
 import taichi as ti
 
+from . import stability
 from .scene import Sphere
 from .script import DragScript
 from .sim import Cloth
@@ -26,17 +27,23 @@ def machine():
             "taichi": ".".join(str(v) for v in ti.__version__)}
 
 
-def time_frames(cloth, frames, warmup=3):
-    """Per-frame wall times (ms) of cloth.step(), synchronised, after `warmup` frames."""
+def time_frames(cloth, frames, warmup=3, profile=False):
+    """Per-frame wall times (ms) of cloth.step(), synchronised, after `warmup` frames; with
+    `profile` (Taichi started with kernel_profiler) the kernel profile of the timed frames."""
     script = DragScript(cloth, cloth.scene.drags)
     times = []
     for k in range(warmup + frames):
+        if profile and k == warmup:
+            ti.sync()
+            ti.profiler.clear_kernel_profiler_info()
         script.before_frame()
         t0 = time.perf_counter()
         cloth.step()
         ti.sync()
         if k >= warmup:
             times.append(1e3 * (time.perf_counter() - t0))
+    if profile:
+        ti.profiler.print_kernel_profiler_info()
     return times
 
 
@@ -48,9 +55,10 @@ def shape_after(cloth, seconds):
     return float(x[:, 1].mean()), float(np.sqrt(((x - x.mean(0)) ** 2).sum(1).mean()))
 
 
-def bench_scene(sc, arch, frames=60, json_path=None, compare_example=False, seed=0, out=sys.stdout):
+def bench_scene(sc, arch, frames=60, json_path=None, compare_example=False, seed=0,
+                profile=False, out=sys.stdout):
     cl = Cloth(sc, seed=seed)
-    times = time_frames(cl, frames)
+    times = time_frames(cl, frames, profile=profile)
     ms = statistics.median(times)
     row = {"scene": sc.name, "integrator": sc.integrator, "arch": arch, "n": sc.n,
            "substeps_per_frame": sc.substeps, "ms_per_frame": ms, "frames": frames,
@@ -153,10 +161,8 @@ def tearable_at(n):
     """The tear scene's cloth at n x n without its scripted hand, substeps at 0.8 of the
     predicted stability limit (finer cloths need smaller steps)."""
     import scenes
-    from . import grid, stability
     sc = dataclasses.replace(scenes.load("tear"), name=f"tear{n}", n=n, drags=()).validate()
-    h = stability.max_stable_dt(grid.grid(sc), sc)
-    return sc.with_overrides([f"substeps={max(sc.substeps, int(np.ceil(sc.frame_time / (0.8 * h))))}"])
+    return sc.with_overrides([f"substeps={max(sc.substeps, stability.stable_substeps(sc))}"])
 
 
 def example_at(n):
@@ -237,14 +243,18 @@ def bench_scaling(arch, rounds=15, json_path=None, out=sys.stdout):
     return 0
 
 
+def feature_scene():
+    """hanging at 64 x 64, substeps at 0.8 of the predicted limit: where feature costs and
+    tools/bench_tearing.py measure."""
+    import scenes
+    base = dataclasses.replace(scenes.load("hanging"), n=64).validate()
+    return base.with_overrides([f"substeps={stability.stable_substeps(base)}"])
+
+
 def feature_costs(rounds, out):
     """What each feature costs when a scene uses it, and what tearing costs when it is
     compiled in but nothing tears, on one scene (hanging 64 x 64 with Provot's limit)."""
-    import scenes
-    from . import grid, stability
-    base = dataclasses.replace(scenes.load("hanging"), n=64).validate()
-    h = stability.max_stable_dt(grid.grid(base), base)
-    base = base.with_overrides([f"substeps={int(np.ceil(base.frame_time / (0.8 * h)))}"])
+    base = feature_scene()
     variants = {
         "springs, gravity, drag, Provot's limit": {},
         "the same without Provot's limit": {"strain_limit": 0.0},

@@ -94,11 +94,10 @@ class Cloth:
         # implicit Euler and XPBD read per-spring lists (the app may switch to them: tearing
         # is compiled in there, which keeps the lists anyway)
         forces_only = scene.integrator in FORCE_INTEGRATORS
-        self.stencil = (_stencil(top, scene) if (topology is None and not f.tearing and forces_only)
-                        else None)
-        self.fused = not (f.strain_limit or f.tearing or f.wind) and forces_only
-        # a grid that can tear gathers from the stencil too while nothing has torn
+        # every grid has its stencil; a grid that can tear reads it only while intact
         self.grid_stencil = _stencil(top, scene) if topology is None else None
+        self.stencil = self.grid_stencil if not f.tearing and forces_only else None
+        self.fused = not (f.strain_limit or f.tearing or f.wind) and forces_only
         # Spring lists in fields: for Provot's sweeps, tearing and non-grid topologies; a grid
         # without them keeps its springs in the stencil alone (stats read the numpy topology).
         self.spring_lists = self.stencil is None or f.strain_limit
@@ -120,13 +119,12 @@ class Cloth:
         self.spring_L = ti.field(real, Sf)
         self.spring_family = ti.field(ti.i32, Sf)
         self.spring_alive = ti.field(ti.i32, Sf)
-        ncol = max(1, len(top.colours))
-        self.colour_begin = ti.field(ti.i32, ncol)
-        self.colour_end = ti.field(ti.i32, ncol)
+        # colour ranges: structural and shear first (Provot visits those), then bend (XPBD
+        # visits all)
+        self.all_colours = list(top.colours) + list(top.bend_colours or [])
         self.colour_count = len(top.colours)
-        self.all_colours = list(top.colours) + list(top.bend_colours or [])   # XPBD's sweep
-        self.all_colour_begin = ti.field(ti.i32, max(1, len(self.all_colours)))
-        self.all_colour_end = ti.field(ti.i32, max(1, len(self.all_colours)))
+        self.colour_begin = ti.field(ti.i32, max(1, len(self.all_colours)))
+        self.colour_end = ti.field(ti.i32, max(1, len(self.all_colours)))
         self.implicit = self.xpbd = None      # their solvers' fields, made when first used
 
         # Per-particle adjacency, for gathers without float atomics (deterministic).
@@ -157,9 +155,8 @@ class Cloth:
         self.grab_goal = ti.Vector.field(3, real, ())
         self.bad = ti.field(ti.i32, ())
         self.pick_key = ti.field(ti.i64, ())
-        self.intact = ti.field(ti.i32, ())              # 1 until the first tear
+        self.intact = ti.field(ti.i32, ())              # 1 until the first tear (Tearing.push)
 
-        f = self.features
         self.sphere_c = ti.Vector.field(3, real, max(1, f.spheres))
         self.sphere_r = ti.field(real, max(1, f.spheres))
         self.box_lo = ti.Vector.field(3, real, max(1, f.boxes))
@@ -217,10 +214,8 @@ class Cloth:
             self.spring_L.from_numpy(_pad(top.rest_length, S).astype(real))
             self.spring_family.from_numpy(_pad(top.family, S).astype(np.int32))
             self.spring_alive.from_numpy(_pad(np.ones(self.spring_count, np.int32), S))
-        for c, (b, e) in enumerate(top.colours):
-            self.colour_begin[c], self.colour_end[c] = b, e
         for c, (b, e) in enumerate(self.all_colours):
-            self.all_colour_begin[c], self.all_colour_end[c] = b, e
+            self.colour_begin[c], self.colour_end[c] = b, e
         if self.spring_lists:
             self.adj.from_numpy(_adjacency(top.springs, P, self.max_springs, encode_end=True))
         self.vt.from_numpy(_adjacency(top.triangles, P, self.max_tris, encode_end=False))
@@ -240,7 +235,7 @@ class Cloth:
         self.frame = 0
         self.time = 0.0
         self.topology_version = 0
-        self._intact = self.intact[None] = 1
+        self.intact[None] = 1
         if self.features.tearing:
             from .tearing import Tearing
             self.tearing = Tearing(self)
@@ -408,10 +403,6 @@ class Cloth:
             n = self.find_overstrained_pass()
         return n
 
-    @ti.kernel
-    def accumulate_forces(self, stencil: ti.template()):
-        self.accumulate_forces_pass(stencil)
-
     @ti.func
     def accumulate_forces_pass(self, stencil: ti.template()):
         """Forces into f before any velocity changes (see force_on)."""
@@ -419,10 +410,6 @@ class Cloth:
         for p in range(self.live_particles[None]):
             if self.w[p] > 0:
                 self.f[p] = self.force_on(p, self.x, self.v, stencil)
-
-    @ti.kernel
-    def integrate(self):
-        self.integrate_pass()
 
     @ti.func
     def integrate_pass(self):
@@ -476,25 +463,21 @@ class Cloth:
         if ti.static(self.serial_colours):
             ti.loop_config(serialize=True)
             for _ in range(sweeps):
-                for c in ti.static(range(self.colour_count)):
-                    for s in range(self.colour_begin[c], self.colour_end[c]):
-                        if self.spring_alive[s]:
-                            self.limit_spring(s, tau)
-                self.limit_twins(tau)
+                self.limit_sweep(tau)
         else:
             for _ in ti.static(range(sweeps)):
-                for c in ti.static(range(self.colour_count)):
-                    for s in range(self.colour_begin[c], self.colour_end[c]):
-                        if self.spring_alive[s]:
-                            self.limit_spring(s, tau)
-                ti.loop_config(serialize=True)
-                for _k in range(1):
-                    self.limit_twins(tau)
+                self.limit_sweep(tau)
 
     @ti.func
-    def limit_twins(self, tau):
-        """Twins made by tearing belong to no colour: one serial pass (inside a serial loop)."""
+    def limit_sweep(self, tau):
+        """One sweep: each colour's springs, then the twins made by tearing, which belong to
+        no colour, in one serial pass."""
+        for c in ti.static(range(self.colour_count)):
+            for s in range(self.colour_begin[c], self.colour_end[c]):
+                if self.spring_alive[s]:
+                    self.limit_spring(s, tau)
         if ti.static(self.features.tearing):
+            ti.loop_config(serialize=True)
             for s in range(self.spring_count, self.live_springs[None]):
                 if self.spring_alive[s] and self.spring_family[s] != 2:
                     self.limit_spring(s, tau)
@@ -665,10 +648,7 @@ class Cloth:
         if f.wind and self._wind_on:
             self.compute_normals()
         if sc.integrator in FORCE_INTEGRATORS:
-            if self.topology_version and self.features.tearing and self._intact:
-                self._intact = self.intact[None] = 0      # torn: the lists from now on
-            stencil = self.stencil if self.stencil is not None else self.grid_stencil
-            n = self.force_substep(stencil, sc.strain_iters if f.strain_limit else 0,
+            n = self.force_substep(self.grid_stencil, sc.strain_iters if f.strain_limit else 0,
                                    bool(f.tearing and sc.tear_strain > 0))
             if n:
                 self.tearing.process(n)
@@ -793,7 +773,7 @@ class Cloth:
         for owner in (self, self.lanes):
             for f in vars(owner).values() if owner is not None else ():
                 if isinstance(f, ti.Field):
-                    size = f.dtype.to_bytes() if hasattr(f.dtype, "to_bytes") else _bytes(f.dtype)
+                    size = _bytes(f.dtype)
                     if isinstance(f, ti.MatrixField):
                         size *= f.n * f.m
                     total += size * int(np.prod(f.shape) if f.shape else 1)

@@ -8,6 +8,9 @@ M^-1/2 K M^-1/2 (each spring adds k u u^T to its ends); g is the damping that mo
 Block Gershgorin (lambda_max <= max_i 2 sum_j k_ij / m_i) is the fallback for huge grids:
 exact for a uniform chain (4k/m), about 2x too high for a grid with shear and bend springs.
 """
+import dataclasses
+import math
+
 import numpy as np
 
 from . import grid
@@ -88,6 +91,13 @@ def max_stable_dt(top, scene, integrator=None):
     return float("inf")
 
 
+def stable_substeps(scene, margin=0.8):
+    """Substeps a frame that put dt at `margin` of symplectic Euler's predicted limit for
+    the scene's grid (finer or stiffer cloths need more)."""
+    h = max_stable_dt(grid.grid(scene), dataclasses.replace(scene, integrator="symplectic_euler"))
+    return max(1, math.ceil(scene.frame_time / (margin * h)))
+
+
 def advice(top, scene):
     """A one-line warning when dt exceeds the predicted limit, else None."""
     h = max_stable_dt(top, scene)
@@ -105,7 +115,6 @@ def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5):
     tearing or hand, which leaves exactly the question the prediction answers: a stable run
     loses that energy to the dampers and drag, an unstable one grows it (explicit Euler's slow
     blow-up shows so long before a NaN), or ends non-finite or over-stretched."""
-    import dataclasses
 
     from .sim import Cloth, Unstable
     k = max(1, round(0.01 / dt))                     # frames of about 10 ms
@@ -130,7 +139,6 @@ def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5):
 
 def measured_limit(scene, integrator, t_end=0.3, rel=0.005, seed=0):
     """The largest stable substep found by bisection (geometric), within rel."""
-    import dataclasses
     sc = dataclasses.replace(scene, integrator=integrator)
     guess = max_stable_dt(grid.grid(sc), dataclasses.replace(sc, strain_limit=0.0))
     lo, hi = guess / 3, guess * 2.5        # brackets that do not put the guess on a midpoint

@@ -279,6 +279,7 @@ class Tearing:
     def push(self, x, v):
         self.write_fields(x, v)
         self.cloth.topology_version += 1
+        self.cloth.intact[None] = 0     # the grid stencil no longer describes the springs
 
     def write_fields(self, x, v):
         c = self.cloth

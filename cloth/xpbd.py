@@ -75,7 +75,7 @@ class XPBD:
         h = c.dt[None]
         for col in ti.static(range(len(c.all_colours))):
             ti.loop_config(serialize=c.serial_colours)
-            for s in range(c.all_colour_begin[col], c.all_colour_end[col]):
+            for s in range(c.colour_begin[col], c.colour_end[col]):
                 if c.spring_alive[s]:
                     self.solve_spring(s, h)
         if ti.static(c.features.tearing):

@@ -6,7 +6,6 @@ ms per frame, strain, the kinetic energy left after a second (artificial damping
 """
 import argparse
 import dataclasses
-import math
 import os
 import statistics
 import sys
@@ -19,7 +18,7 @@ init("cpu")
 import taichi as ti  # noqa: E402
 
 import scenes  # noqa: E402
-from cloth import Cloth, grid, stability  # noqa: E402
+from cloth import Cloth, stability  # noqa: E402
 
 
 def main():
@@ -30,9 +29,7 @@ def main():
         sc = scenes.load(name)
         stiff = dataclasses.replace(sc, ks=100 * sc.ks, ks_shear=100 * sc.ks_shear,
                                     ks_bend=100 * sc.ks_bend).validate()
-        h = stability.max_stable_dt(grid.grid(stiff),
-                                    dataclasses.replace(stiff, integrator="symplectic_euler"))
-        for integ, k in (("symplectic_euler", math.ceil(sc.frame_time / (0.9 * h))),
+        for integ, k in (("symplectic_euler", stability.stable_substeps(stiff, margin=0.9)),
                          ("implicit_euler", 1), ("xpbd", 1), ("xpbd", 10)):
             c = Cloth(dataclasses.replace(stiff, integrator=integ, dt=sc.frame_time / k,
                                           substeps=k).validate())

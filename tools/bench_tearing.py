@@ -16,16 +16,12 @@ import taichi as ti  # noqa: E402
 
 import scenes  # noqa: E402
 from cloth import Cloth  # noqa: E402
-from cloth.bench import time_frames  # noqa: E402
+from cloth.bench import feature_scene, time_frames  # noqa: E402
 from cloth.script import DragScript  # noqa: E402
-from cloth import grid, stability  # noqa: E402
-import numpy as np  # noqa: E402
 
 
 def main(frames=40, rounds=3):
-    base = dataclasses.replace(scenes.load("hanging"), n=64).validate()
-    h = stability.max_stable_dt(grid.grid(base), base)
-    base = base.with_overrides([f"substeps={int(np.ceil(base.frame_time / (0.8 * h)))}"])
+    base = feature_scene()
     off, on = base, dataclasses.replace(base, tear_strain=5.0).validate()   # 500 %: never tears
     med = {"off": [], "on": []}
     for _ in range(rounds):            # interleaved, so drift on a shared machine hits both
