@@ -1,0 +1,72 @@
+"""Golden runs: for every scene and every integrator at a small size, the stats rows of a few
+dozen frames without the timing keys, plus a torn `tear` run. A refactoring that keeps the
+physics keeps these rows bit for bit; a change of the physics re-records them on purpose:
+
+    python tests/golden.py          (writes tests/data/golden.json)
+"""
+import dataclasses
+import json
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PATH = os.path.join(HERE, "data", "golden.json")
+FRAMES = 24
+TIMING = ("sim_ms", "render_ms")
+
+
+def cases():
+    """(name, scene) pairs: each scene at n = 12 (drape at 16, one kilogram a particle as in
+    Taichi's example) under each integrator, and the tear scene's scripted rip at n = 16."""
+    import scenes
+    from cloth.scene import INTEGRATORS
+    out = []
+    for name in scenes.ORDER:
+        sc = scenes.load(name)
+        n = 16 if name == "drape" else 12
+        small = dataclasses.replace(sc, n=n, mass=sc.mass * (n / sc.n) ** 2 if name != "drape"
+                                    else float(n * n), size=(n - 1) / n if name == "drape" else sc.size,
+                                    kd=1e4 / n if name == "drape" else sc.kd, jitter=0.0)
+        for integ in INTEGRATORS:
+            out.append((f"{name}/{integ}", dataclasses.replace(small, integrator=integ).validate(), FRAMES))
+        if sc.strain_limit > 0:         # explicit Euler without Provot: the frame it blows up
+            out.append((f"{name}-noprovot/explicit_euler",
+                        dataclasses.replace(small, integrator="explicit_euler", strain_limit=0.0,
+                                            tear_strain=0.0).validate(), 300))
+    rip = dataclasses.replace(scenes.load("tear"), n=16, mass=0.4).validate()
+    for integ in ("symplectic_euler", "xpbd"):
+        out.append((f"tear-rip16/{integ}", dataclasses.replace(rip, integrator=integ).validate(), 90))
+    return out
+
+
+def run(sc, frames):
+    """Stats rows (timing keys left out) of `frames` frames with the scene's scripted drags;
+    an instability ends the list with {"unstable_at_frame": F}."""
+    from cloth import Cloth, Unstable
+    from cloth.script import DragScript
+    c = Cloth(sc)
+    script = DragScript(c, sc.drags)
+    rows = []
+    try:
+        for _ in range(frames):
+            script.before_frame()
+            c.step()
+            rows.append({k: v for k, v in c.stats().items() if k not in TIMING})
+    except Unstable as e:
+        rows.append({"unstable_at_frame": e.frame})
+    return rows
+
+
+def record():
+    sys.path.insert(0, os.path.dirname(HERE))
+    import cloth  # noqa: F401
+    from cloth.runtime import init
+    init("cpu")
+    data = {name: run(sc, frames) for name, sc, frames in cases()}
+    with open(PATH, "w") as f:
+        json.dump(data, f, indent=0)
+    print(f"wrote {PATH}: {len(data)} runs")
+
+
+if __name__ == "__main__":
+    record()
