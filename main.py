@@ -136,17 +136,18 @@ def main(argv=None):
     except BackendUnavailable as e:
         fail(str(e))
     if a.bench:
-        from cloth import bench
         if a.scaling:
-            return bench.bench_scaling(arch, json_path=a.json)
+            from bench.scaling import bench_scaling
+            return bench_scaling(arch, json_path=a.json)
         if "--scene" not in (sys.argv if argv is None else argv):
+            from bench.study import bench_study
             os.makedirs("recordings", exist_ok=True)
             name = "work_precision_quick.png" if a.quick else "work_precision.png"
-            return bench.bench_study(quick=a.quick, json_path=a.json,
-                                     plot_path=os.path.join("recordings", name))
-        return bench.bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
-                                 compare_example=a.compare_example, seed=a.seed,
-                                 profile=a.profile)
+            return bench_study(quick=a.quick, json_path=a.json,
+                               plot_path=os.path.join("recordings", name))
+        from bench.scene import bench_scene
+        return bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
+                           compare_example=a.compare_example, seed=a.seed, profile=a.profile)
     if a.headless:
         return run_headless(a, sc, replay)
     from ui import app

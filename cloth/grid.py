@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-STRUCTURAL, SHEAR, BEND = 0, 1, 2
+from .model import Family
+
+STRUCTURAL, SHEAR, BEND = Family.STRUCTURAL, Family.SHEAR, Family.BEND
 
 
 @dataclass
@@ -21,7 +23,7 @@ class Topology:
     mass: np.ndarray          # (P,) particle masses (kg)
     pinned: np.ndarray        # (P,) bool
     springs: np.ndarray       # (S, 2) particle indices
-    family: np.ndarray        # (S,) STRUCTURAL, SHEAR or BEND
+    family: np.ndarray        # (S,) Family: STRUCTURAL, SHEAR or BEND
     colours: list             # [(begin, end)] ranges of springs that Provot limiting visits
     triangles: np.ndarray     # (T, 3) particle indices, counter-clockwise seen from +normal
     grid_ij: np.ndarray       # (P, 2) grid coordinates, for colouring and lookup
@@ -62,7 +64,7 @@ def grid(scene, rng=None) -> Topology:
             pairs = np.stack([idx(ii[sel], jj[sel]), idx(ii[sel] + di, jj[sel] + dj)], axis=1)
             start = sum(len(s) for s in springs)
             springs.append(pairs)
-            family.append(np.full(len(pairs), fam))
+            family.append(np.full(len(pairs), int(fam)))
             (colours if fam != BEND else bend_colours).append((start, start + len(pairs)))
 
     add(STRUCTURAL, 1, 0, 0)

@@ -9,9 +9,10 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-INTEGRATORS = ("explicit_euler", "symplectic_euler", "implicit_euler", "xpbd")
-FORCE_INTEGRATORS = INTEGRATORS[:2]     # one force evaluation a step: the grid fast paths apply
+from .solvers import NAMES as INTEGRATORS      # the solver registry: one list of integrators
+
 DRAG_MODELS = ("quadratic", "linear")
+TEAR_MODELS = ("split",)                        # cloth/tearing: the tear models
 
 
 class SceneError(ValueError):
@@ -70,6 +71,7 @@ class Scene:
     tear_strain: float = 0.0    # strain at which a spring breaks; 0 switches tearing off
     tear_max_per_step: int = 8  # breaks a substep at most, worst first
     tear_capacity: float = 0.5  # spare particle slots for split vertices, as a fraction
+    tear_model: str = "split"   # how a broken spring cuts the mesh (cloth/tearing)
     tear_force: float = 0.0     # xpbd: constraint force (N, lambda / h^2) that breaks a spring; 0 off
     cg_tol: float = 1e-4        # implicit_euler: CG stops when the residual fell by this factor
     cg_iters: int = 100         # implicit_euler: CG iterations a step at most
@@ -215,6 +217,7 @@ PARAMS = {
     "tear_strain": Param(float, 0, 100, help="strain at which a spring breaks; 0 = off"),
     "tear_max_per_step": Param(int, 1, 100000, help="spring breaks a substep at most"),
     "tear_capacity": Param(float, 0, 10, help="spare particles for tearing, fraction of n^2"),
+    "tear_model": Param(str, choices=TEAR_MODELS, help="split: vertex splitting (Souza et al. 2014)"),
     "tear_force": Param(float, 0, 1e12, help="xpbd: constraint force (N) that breaks a spring; 0 = off"),
     "cg_tol": Param(float, 0, 1, lo_open=True, help="implicit_euler: relative CG tolerance"),
     "cg_iters": Param(int, 1, 100000, help="implicit_euler: CG iterations a step at most"),

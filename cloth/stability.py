@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from . import grid
+from . import grid, solvers
 
 POWER_ITERATION_MAX_PARTICLES = 300_000
 
@@ -77,18 +77,11 @@ def bounds(top, scene):
 
 
 def max_stable_dt(top, scene, integrator=None):
-    """Predicted largest stable substep (s) for the scene's integrator; inf if none applies.
-    Explicit Euler amplifies every undamped oscillation (|1 + i w h| > 1): its limit comes only
-    from damping: its update's eigenvalues have |lambda|^2 = 1 - h g + h^2 w^2, so h < g / w^2."""
+    """Predicted largest stable substep (s) for the scene's integrator (the registry's
+    stable_dt of the fastest mode); inf for the A-stable ones. Explicit Euler amplifies every
+    undamped oscillation (|1 + i w h| > 1): its limit comes only from damping."""
     w, g = fastest_mode(top, scene)
-    if w == 0:
-        return float("inf")
-    integrator = integrator or scene.integrator
-    if integrator == "symplectic_euler":
-        return (np.sqrt(g * g + 4 * w * w) - g) / (w * w)
-    if integrator == "explicit_euler":
-        return g / (w * w)
-    return float("inf")
+    return solvers.info(integrator or scene.integrator).stable_dt(w, g)
 
 
 def stable_substeps(scene, margin=0.8):
@@ -123,7 +116,7 @@ def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5):
     c = Cloth(sc, seed=seed)
     noise = np.random.default_rng(seed).normal(0.0, 0.01, (c.capacity, 3))
     c.v.from_numpy(np.where(c.top.pinned[:, None] if c.capacity == len(c.top.pinned) else False,
-                            0.0, noise).astype(c._np_real))
+                            0.0, noise).astype(c.model.np_real))
     energy = []
     try:
         while c.time < t_end:

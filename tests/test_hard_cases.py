@@ -10,7 +10,7 @@ from cloth import Box, Cloth, Drag, Unstable
 from cloth.scene import INTEGRATORS
 from cloth.grid import chain
 from cloth.script import DragScript
-from cloth.sim import SPEED_LIMIT
+from cloth.passes import SPEED_LIMIT
 from helpers import QUIET, small
 
 

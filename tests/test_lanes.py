@@ -1,4 +1,4 @@
-"""The SIMD lane substep (cloth/lanes.py) computes what the scalar one-pass substep does."""
+"""The SIMD lane substep (cloth/solvers/lanes.py) computes what the scalar one-pass substep does."""
 import dataclasses
 
 import numpy as np
@@ -12,9 +12,9 @@ from helpers import small
 
 def both(sc, real=ti.f32):
     a, b = Cloth(sc, real=real), Cloth(sc, real=real)
-    assert a.lanes is not None
-    b.lanes = None                      # the scalar `advance`
-    b._second_buffer()
+    assert a.solver.lanes is not None
+    b.solver.lanes = None               # the scalar `advance`
+    b.solver.second_buffer()
     return a, b
 
 
@@ -34,7 +34,7 @@ def test_lanes_with_pins_ground_quadratic_drag_and_float64():
     sc = small(scenes.load("hanging"), n=33, strain_limit=0.0, ground=0.2, friction=0.5,
                spheres=(Sphere((0.0, 0.5, 0.3), 0.25),), substeps=64, dt=1 / 3840)
     a, b = both(sc, real=ti.f64)
-    assert a.lanes.W == 8
+    assert a.solver.lanes.W == 8
     for _ in range(20):
         a.step()
         b.step()

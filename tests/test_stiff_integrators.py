@@ -150,7 +150,7 @@ def test_xpbd_constraint_damping_decays_like_the_spring_damper():
 def test_xpbd_in_float32_keeps_the_motion_at_small_steps():
     # v from (x - x0) / h loses the motion to float32 round-off at small h; the corrections
     # kept apart (v = v_predicted + dx / h) make float32 follow float64
-    from cloth import study
+    from bench import study
     sc = study.hanging(8)
     a = study.run(sc, "xpbd", 128, False, real=ti.f32, timed=False)
     b = study.run(sc, "xpbd", 128, False, real=ti.f64, timed=False)

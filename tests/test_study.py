@@ -1,7 +1,7 @@
 """The study's measuring, validated on the closed-form spring."""
 import pytest
 
-from cloth import study
+from bench import study
 
 
 def test_spring_errors_shrink_at_first_order_and_explicit_blows_up_at_large_steps():

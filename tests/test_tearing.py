@@ -90,7 +90,7 @@ def test_when_spare_slots_run_out_tearing_stops_once_and_the_run_goes_on(capsys)
 
 def test_a_scene_without_tearing_has_no_tearing_work():
     c = Cloth(scenes.load("hanging"))
-    assert not c.features.tearing and not hasattr(c, "tearing")
+    assert not c.features.tearing and c.tearing is None
     assert c.capacity == c.particle_count
 
 

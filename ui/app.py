@@ -11,7 +11,8 @@ import taichi as ti
 
 import scenes
 from cloth.session import Session
-from cloth.sim import INTEGRATOR_IDS, Unstable
+from cloth import solvers
+from cloth.sim import Unstable
 
 from . import camera as cam_mod
 from . import record, render
@@ -134,7 +135,7 @@ class App:
             gui.text(f"scene {sc.name}: {sc.n}x{sc.n}")
             gui.text(f"{self.fps:5.1f} FPS  sim {self.sim_ms:5.1f} ms  render {self.render_ms:5.1f} ms")
             changes = {}
-            for name in INTEGRATOR_IDS:
+            for name in solvers.NAMES:
                 label = ("* " if name == sc.integrator else "  ") + name
                 if gui.button(label) and name != sc.integrator:
                     changes["integrator"] = name
@@ -147,7 +148,7 @@ class App:
                 it = gui.slider_int("cg_iters", sc.cg_iters, 1, max(500, sc.cg_iters))
                 if it != sc.cg_iters:
                     changes["cg_iters"] = it
-                solver = self.cloth.implicit
+                solver = self.cloth.solver_of("implicit_euler")
                 if solver is not None:
                     gui.text(f"CG: {solver.iterations} iterations, residual {solver.residual:.1e}")
             if sc.integrator == "xpbd":

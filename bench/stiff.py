@@ -2,23 +2,18 @@
 implicit Euler and XPBD, against symplectic Euler at 0.9 of its predicted stability limit:
 ms per frame, strain, the kinetic energy left after a second (artificial damping), CG effort.
 
-    python tools/bench_stiff.py [--frames 60]
+    python -m bench.stiff [--frames 60]
 """
 import argparse
 import dataclasses
-import os
 import statistics
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from cloth.runtime import init  # noqa: E402
+import taichi as ti
 
-init("cpu")
-import taichi as ti  # noqa: E402
-
-import scenes  # noqa: E402
-from cloth import Cloth, stability  # noqa: E402
+import scenes
+from cloth import Cloth, stability
+from cloth.runtime import init
 
 
 def main():
@@ -39,11 +34,12 @@ def main():
                 c.step()
                 ti.sync()
                 ms.append(1e3 * (time.perf_counter() - t0))
-                if c.implicit is not None:
-                    its.append(c.implicit.iterations)
+                cg = c.solver_of("implicit_euler")
+                if cg is not None and integ == "implicit_euler":
+                    its.append(cg.iterations)
             st = c.stats()
             cg = (f", CG iterations median {statistics.median(its):.0f} (max {max(its)}), "
-                  f"last residual {c.implicit.residual:.1e}" if its else "")
+                  f"last residual {c.solver.residual:.1e}" if its else "")
             print(f"{name} {integ} substeps={k}: {statistics.median(ms[2:]):.1f} ms/frame, "
                   f"max structural strain {c.spring_strains((0,)).max():.4f}, kinetic energy "
                   f"{st['kinetic_energy']:.4g} J after {c.time:.2f} s, penetration "
@@ -51,4 +47,5 @@ def main():
 
 
 if __name__ == "__main__":
+    init("cpu")
     main()

@@ -13,13 +13,13 @@ on, so the loop body stays one block that LLVM can vectorise.
 
 State: component-wise (SoA) fields, each a W-vector per chunk, two buffers (ping-pong), so
 each substep reads one and writes the other and thread order cannot matter (as in
-Cloth.advance, whose physics this is, lane by lane). Between frames the state lives in the
-Cloth's ordinary fields; a frame gathers it in and scatters it back (two light passes).
+Euler.advance, whose physics this is, lane by lane). Between frames the state lives in the
+State's ordinary fields; a frame gathers it in and scatters it back (two light passes).
 """
 import numpy as np
 import taichi as ti
 
-from .physics import EPS
+from ..physics import EPS
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
 X, Y, Z, VX, VY, VZ = range(6)
@@ -38,13 +38,16 @@ def lane_width(arch, real, n):
 
 @ti.data_oriented
 class Lanes:
-    def __init__(self, cloth, width):
-        self.cloth = cloth
-        n, W = cloth.top.n, width
+    def __init__(self, physics, stencil, width):
+        self.physics, self.stencil = physics, stencil
+        self.model, self.state, self.params = physics.model, physics.state, physics.params
+        self.features = physics.features
+        n, W = self.model.n, width
         R = -(-n // W)
         self.n, self.W, self.R = n, W, R
-        real = cloth.real
+        real = self.model.real
         self.real = real
+        self.serial = self.model.loops.lanes
         # s[buffer, component, GHOST + ib, GHOST + j]: x, y, z, vx, vy, vz of lane chunks
         self.s = ti.Vector.field(W, real, (2, 6, R + 2 * GHOST, n + 2 * GHOST))
         self.w = ti.Vector.field(W, real, (R, n))       # inverse mass; 0 pinned or padding
@@ -53,7 +56,7 @@ class Lanes:
         rows = np.arange(W)[None, :] * R + np.arange(R)[:, None]
         d = np.arange(-GHOST, GHOST + 1)[:, None, None]
         self.inside = ti.Vector.field(W, real, (2 * GHOST + 1, R))
-        self.inside.from_numpy(((rows + d >= 0) & (rows + d < n)).astype(cloth._np_real))
+        self.inside.from_numpy(((rows + d >= 0) & (rows + d < n)).astype(self.model.np_real))
 
     # ---- layout
     @ti.func
@@ -67,8 +70,9 @@ class Lanes:
 
     @ti.kernel
     def gather(self, b: ti.i32):
-        """Cloth fields -> lane buffer b (ghosts included), masses and inverse masses."""
-        ti.loop_config(serialize=self.cloth.serial_lanes)
+        """State fields -> lane buffer b (ghosts included), masses and inverse masses."""
+        m, st, hand = self.model, self.state, self.physics.hand
+        ti.loop_config(serialize=self.serial)
         for g, j in ti.ndrange(self.R + 2 * GHOST, self.n):
             ib = g - GHOST
             for l in ti.static(range(self.W)):
@@ -77,26 +81,27 @@ class Lanes:
                 if 0 <= i < self.n:
                     p = i * self.n + j
                     for k in ti.static(range(3)):
-                        self.s[b, k, g, j + GHOST][l] = self.cloth.x[p][k]
-                        self.s[b, 3 + k, g, j + GHOST][l] = self.cloth.v[p][k]
+                        self.s[b, k, g, j + GHOST][l] = st.x[p][k]
+                        self.s[b, 3 + k, g, j + GHOST][l] = st.v[p][k]
                     if 0 <= ib < self.R:
-                        self.w[ib, j][l] = self.cloth.w[p]
-                        self.m[ib, j][l] = self.cloth.m[p]
+                        self.w[ib, j][l] = hand.inv_mass(m.w, p)
+                        self.m[ib, j][l] = m.m[p]
                 elif 0 <= ib < self.R:
                     self.w[ib, j][l] = 0.0
                     self.m[ib, j][l] = 0.0
 
     @ti.kernel
     def scatter(self, b: ti.i32):
-        """Lane buffer b -> the Cloth's x and v."""
-        ti.loop_config(serialize=self.cloth.serial_lanes)
+        """Lane buffer b -> the State's x and v."""
+        st = self.state
+        ti.loop_config(serialize=self.serial)
         for ib, j in ti.ndrange(self.R, self.n):
             for l in ti.static(range(self.W)):
                 p = self.particle(ib, j, l)
                 if p >= 0:
                     for k in ti.static(range(3)):
-                        self.cloth.x[p][k] = self.s[b, k, ib + GHOST, j + GHOST][l]
-                        self.cloth.v[p][k] = self.s[b, 3 + k, ib + GHOST, j + GHOST][l]
+                        st.x[p][k] = self.s[b, k, ib + GHOST, j + GHOST][l]
+                        st.v[p][k] = self.s[b, 3 + k, ib + GHOST, j + GHOST][l]
 
     # ---- the substep
     @ti.kernel
@@ -133,32 +138,32 @@ class Lanes:
     def step_chunk(self, src, ib, j):
         """Chunk (ib, j) through one substep: gravity, drag (seed eq. 3), the grid's springs
         with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), collision projection
-        (Mueller et al. 2007): Cloth.advance's physics, lane by lane."""
+        (Mueller et al. 2007): Euler.advance's physics, lane by lane."""
         n = ti.static(self.n)
-        cl = self.cloth
+        prm = self.params
         dst = 1 - src
-        h = cl.dt[None]
-        explicit = cl.integrator[None] == 0
-        kd = cl.kd[None]
-        g = cl.gravity[None]
-        mu = cl.friction[None]
+        h = prm.dt[None]
+        explicit = prm.explicit[None] == 1
+        kd = prm.kd[None]
+        g = prm.gravity[None]
+        mu = prm.friction[None]
         gi, gj = ib + GHOST, j + GHOST
         x0, x1, x2 = self.s[src, X, gi, gj], self.s[src, Y, gi, gj], self.s[src, Z, gi, gj]
         v0, v1, v2 = self.s[src, VX, gi, gj], self.s[src, VY, gi, gj], self.s[src, VZ, gi, gj]
         m, w = self.m[ib, j], self.w[ib, j]
         f0, f1, f2 = m * g[0], m * g[1], m * g[2]
-        if ti.static(cl.features.drag):
-            s = m * cl.drag[None]
-            if ti.static(cl.features.quadratic_drag):
+        if ti.static(self.features.drag):
+            s = m * prm.drag[None]
+            if ti.static(self.features.quadratic_drag):
                 s *= ti.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
             f0 -= s * v0
             f1 -= s * v1
             f2 -= s * v2
-        for o in ti.static(cl.stencil):
+        for o in ti.static(self.stencil):
             di, dj, fam = ti.static(o[0], o[1], o[2])
             L = self.real(o[3])
             q, jq = gi + di, gj + dj
-            k = cl.k_family[None][fam] / L
+            k = prm.k_family[None][fam] / L
             dx = x0 - self.s[src, X, q, jq]
             dy = x1 - self.s[src, Y, q, jq]
             dz = x2 - self.s[src, Z, q, jq]
@@ -181,7 +186,7 @@ class Lanes:
         y0 = x0 + h * ti.select(explicit, v0, n0)
         y1 = x1 + h * ti.select(explicit, v1, n1)
         y2 = x2 + h * ti.select(explicit, v2, n2)
-        if ti.static(cl.features.ground or cl.features.spheres):
+        if ti.static(self.features.ground or self.features.spheres):
             y0, y1, y2, n0, n1, n2 = self.collide_lanes(y0, y1, y2, n0, n1, n2, w > 0, mu)
         out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
         for k in ti.static(range(6)):
@@ -190,9 +195,9 @@ class Lanes:
     @ti.func
     def collide_lanes(self, x0, x1, x2, v0, v1, v2, moving, mu):
         """Ground and sphere projection with friction: collide_particle, lane by lane."""
-        cl = self.cloth
-        if ti.static(cl.features.ground):
-            gy = cl.ground_y[None]
+        md = self.model
+        if ti.static(self.features.ground):
+            gy = md.ground_y[None]
             hit = moving & (x1 < gy)
             x1 = ti.select(hit, gy, x1)
             into = hit & (v1 < 0)
@@ -202,8 +207,8 @@ class Lanes:
             v1 = ti.select(into, 0.0, v1)
             v0 -= fr * v0
             v2 -= fr * v2
-        for i in ti.static(range(cl.features.spheres)):
-            ctr, rad = cl.sphere_c[i], cl.sphere_r[i]
+        for i in ti.static(range(self.features.spheres)):
+            ctr, rad = md.sphere_c[i], md.sphere_r[i]
             dx, dy, dz = x0 - ctr[0], x1 - ctr[1], x2 - ctr[2]
             l = ti.sqrt(dx * dx + dy * dy + dz * dz)
             hit = moving & (l < rad)

@@ -13,17 +13,20 @@ reported). For the single spring
 the reference is the closed form x(t) = A cos(w t).
 """
 import dataclasses
+import json
 import math
 import statistics
+import sys
 import time
 
 import numpy as np
 import taichi as ti
 
-from . import grid, stability
-from .grid import chain
-from .scene import INTEGRATORS, Scene
-from .sim import Cloth, Unstable
+from cloth import Cloth, Scene, Unstable, grid, stability
+from cloth.grid import chain
+from cloth.scene import INTEGRATORS
+
+from .common import machine
 
 TIMES = (0.25, 0.5)                 # seconds at which errors are measured
 FRAME = 1.0 / 60
@@ -247,3 +250,31 @@ def table_row(r):
             (f"KE/ref {r['kinetic_energy_vs_reference']:.2f}  "
              if r.get("kinetic_energy_vs_reference") is not None else "") +
             f"{'stable' if r['stable'] else 'UNSTABLE'}")
+
+
+def bench_study(quick=False, json_path=None, plot_path=None, out=sys.stdout):
+    """The speed-versus-error study: table on stdout, JSON per the contract, plot as PNG."""
+    from . import plot
+    t0 = time.perf_counter()
+    res = study(quick=quick, log=lambda s: print(s, file=out, flush=True))
+    res["machine"] = machine()
+    res["machine"]["seconds"] = time.perf_counter() - t0
+    for lim in res.get("stability", []):
+        print(f"stability limit of {lim['scene']} ({lim['integrator']}): predicted "
+              f"{lim['predicted_dt']:.4g} s, measured {lim['measured_dt']:.4g} s", file=out)
+    for name, ref in res["reference"].items():
+        orders = ", ".join(f"{k} {v:.2f}" for k, v in ref.get("observed_order", {}).items())
+        check = "passed" if ref.get("self_check_passed", True) else "FAILED"
+        print(f"{name}: observed order {orders or '-'}; reference self-check {check}", file=out)
+    if plot_path:
+        m = res["machine"]
+        plot.work_precision(res, plot_path, f"{m['cpus']} CPUs, {m['processor']}, taichi {m['taichi']}")
+        print(f"wrote {plot_path}", file=out)
+    if json_path:
+        with open(json_path, "w") as f:
+            json.dump(res, f, indent=1)
+        print(f"wrote {json_path}", file=out)
+    print(f"study took {res['machine']['seconds']:.0f} s", file=out)
+    return 0
+
+

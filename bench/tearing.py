@@ -1,23 +1,19 @@
-"""What tearing costs, measured in one process (python tools/bench_tearing.py):
+"""What tearing costs, measured in one process (python -m bench.tearing):
 1. a frame with tearing off against tearing on with nothing tearing (hanging, n = 64);
 2. the frames of the tear scene's scripted rip: the slowest ones, with how many breaks."""
 import dataclasses
-import os
 import statistics
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import cloth  # noqa: E402,F401
-from cloth.runtime import init  # noqa: E402
+import taichi as ti
 
-init("cpu")
-import taichi as ti  # noqa: E402
+import scenes
+from cloth import Cloth
+from cloth.runtime import init
+from cloth.script import DragScript
 
-import scenes  # noqa: E402
-from cloth import Cloth  # noqa: E402
-from cloth.bench import feature_scene, time_frames  # noqa: E402
-from cloth.script import DragScript  # noqa: E402
+from .common import time_frames
+from .scaling import feature_scene
 
 
 def main(frames=40, rounds=3):
@@ -53,4 +49,5 @@ def main(frames=40, rounds=3):
 
 
 if __name__ == "__main__":
+    init("cpu")
     main()

@@ -22,10 +22,12 @@ BLOCK = 256        # particles per partial sum: reductions in a fixed order, so 
 
 
 @ti.data_oriented
-class Implicit:
-    def __init__(self, cloth):
-        self.c = cloth
-        P, real = cloth.capacity, cloth.real
+class ImplicitEuler:
+    def __init__(self, physics):
+        self.physics = physics
+        self.model, self.state, self.params, self.hand = (physics.model, physics.state,
+                                                          physics.params, physics.hand)
+        P, real = self.model.capacity, self.model.real
         self.real = real
         self.dv = ti.Vector.field(3, real, P)       # the unknown
         self.r = ti.Vector.field(3, real, P)        # residual
@@ -43,21 +45,22 @@ class Implicit:
     def spring_terms(self, p, e):
         """Neighbour q, direction u, and the coefficients of spring e (an adjacency code) at p:
         h^2 dF/dx + h dF/dv = -(c1 u u^T + c2 I) and dF/dx = -(k1 u u^T + k2 I)."""
-        c = self.c
+        m = self.model
+        x = ti.static(self.state.x)
         s = e >> 1
-        q = c.spring_b[s] if (e & 1) == 0 else c.spring_a[s]
-        L = c.spring_L[s]
-        k = c.k_family[None][c.spring_family[s]] / ti.max(L, 1e-12)
-        x12 = c.x[p] - c.x[q]
+        q = m.spring_b[s] if (e & 1) == 0 else m.spring_a[s]
+        L = m.spring_L[s]
+        k = self.params.k_family[None][m.spring_family[s]] / ti.max(L, 1e-12)
+        x12 = x[p] - x[q]
         l = x12.norm()
         u = ti.zero(x12)
         g = l * 0.0                            # typed like the cloth's reals
         if l > 1e-12:
             u = x12 / l
             g = ti.max(0.0, 1.0 - L / l)       # clamped geometric stiffness (see above)
-        h = c.dt[None]
+        h = self.params.dt[None]
         k1, k2 = k * (1.0 - g), k * g
-        return q, u, h * c.kd[None] + h * h * k1, h * h * k2, k1, k2
+        return q, u, h * self.params.kd[None] + h * h * k1, h * h * k2, k1, k2
 
     # ---- kernels, one per stage of the solve
     @ti.kernel
@@ -65,25 +68,25 @@ class Implicit:
         """Held particles take the hand's velocity; the right-hand side
         b = h (F + h dF/dx v), the Jacobi diagonal, dv = 0, r = b (filtered), z = r / diag,
         d = z. Returns r . z."""
-        c = self.c
-        h = c.dt[None]
-        ti.loop_config(serialize=c.serial_heavy)
-        for p in range(c.live_particles[None]):
-            if c.held[p]:
-                c.v[p] = (c.grab_goal[None] + c.hold_offset[p] - c.x[p]) / h
-        ti.loop_config(serialize=c.serial_heavy)
-        for p in range(c.live_particles[None]):
+        m, st, hand = self.model, self.state, self.hand
+        h = self.params.dt[None]
+        ti.loop_config(serialize=m.loops.heavy)
+        for p in range(m.live_particles[None]):
+            if hand.held[p]:
+                st.v[p] = (hand.goal(p) - st.x[p]) / h
+        ti.loop_config(serialize=m.loops.heavy)
+        for p in range(m.live_particles[None]):
             self.dv[p] = ti.zero(self.dv[p])
             r = ti.zero(self.dv[p])
-            dg = ti.Vector([1.0, 1.0, 1.0], self.real) * c.m[p]
-            if c.w[p] > 0:
-                r = h * c.force_on(p, c.x, c.v, None)   # lists: the Jacobians read them too
-                for k in range(c.max_springs):
-                    e = c.adj[p, k]
+            dg = ti.Vector([1.0, 1.0, 1.0], self.real) * m.m[p]
+            if hand.moves_freely(m.w, p):
+                r = h * self.physics.force_on(p, st.x, st.v, None)   # lists: the Jacobians read them too
+                for k in range(m.max_springs):
+                    e = m.adj[p, k]
                     if e < 0:
                         break
                     q, u, c1, c2, k1, k2 = self.spring_terms(p, e)
-                    dvel = c.v[p] - c.v[q]
+                    dvel = st.v[p] - st.v[q]
                     r -= h * h * (k1 * u.dot(dvel) * u + k2 * dvel)
                     dg += c1 * u * u + c2
             self.r[p] = r
@@ -94,11 +97,11 @@ class Implicit:
 
     @ti.func
     def reduce_rz(self):
-        c = self.c
-        ti.loop_config(serialize=c.serial_heavy)
+        m = self.model
+        ti.loop_config(serialize=m.loops.heavy)
         for b in range(self.nblocks):
             acc = ti.cast(0.0, self.real)
-            for p in range(b * BLOCK, ti.min((b + 1) * BLOCK, c.live_particles[None])):
+            for p in range(b * BLOCK, ti.min((b + 1) * BLOCK, m.live_particles[None])):
                 acc += self.r[p].dot(self.z[p])
             self.partial[b] = acc
         return self.sum_partials()
@@ -115,17 +118,17 @@ class Implicit:
     def apply(self) -> ti.f64:
         """q = A d with A = M + sum over springs of (c1 u u^T + c2 I) (d_p - d_q), filtered
         (constrained rows are zero); returns d . q."""
-        c = self.c
-        ti.loop_config(serialize=c.serial_heavy)
+        m = self.model
+        ti.loop_config(serialize=m.loops.heavy)
         for b in range(self.nblocks):
             acc = ti.cast(0.0, self.real)
-            for p in range(b * BLOCK, ti.min((b + 1) * BLOCK, c.live_particles[None])):
+            for p in range(b * BLOCK, ti.min((b + 1) * BLOCK, m.live_particles[None])):
                 out = ti.zero(self.d[p])
-                if c.w[p] > 0:
+                if self.hand.moves_freely(m.w, p):
                     dp = self.d[p]
-                    out = c.m[p] * dp
-                    for k in range(c.max_springs):
-                        e = c.adj[p, k]
+                    out = m.m[p] * dp
+                    for k in range(m.max_springs):
+                        e = m.adj[p, k]
                         if e < 0:
                             break
                         q, u, c1, c2, k1, k2 = self.spring_terms(p, e)
@@ -139,10 +142,10 @@ class Implicit:
     @ti.kernel
     def update(self, alpha: ti.f64) -> ti.f64:
         """dv += alpha d, r -= alpha q, z = r / diag; returns r . z."""
-        c = self.c
+        m = self.model
         a = ti.cast(alpha, self.real)
-        ti.loop_config(serialize=c.serial_light)
-        for p in range(c.live_particles[None]):
+        ti.loop_config(serialize=m.loops.light)
+        for p in range(m.live_particles[None]):
             self.dv[p] += a * self.d[p]
             self.r[p] -= a * self.q[p]
             self.z[p] = self.r[p] / self.diag[p]
@@ -150,28 +153,33 @@ class Implicit:
 
     @ti.kernel
     def direction(self, beta: ti.f64):
-        c = self.c
+        m = self.model
         b = ti.cast(beta, self.real)
-        ti.loop_config(serialize=c.serial_light)
-        for p in range(c.live_particles[None]):
+        ti.loop_config(serialize=m.loops.light)
+        for p in range(m.live_particles[None]):
             self.d[p] = self.z[p] + b * self.d[p]
 
     @ti.kernel
     def finish(self):
         """v += dv, x += h v (held particles land on the hand); x before constraints is kept
         for Provot's velocity correction."""
-        c = self.c
-        h = c.dt[None]
-        ti.loop_config(serialize=c.serial_light)
-        for p in range(c.live_particles[None]):
-            if c.w[p] > 0 or c.held[p]:
-                c.v[p] += self.dv[p]
-                c.x[p] += h * c.v[p]
-            if ti.static(c.features.strain_limit):
-                c.x_pre[p] = c.x[p]
+        m, st = self.model, self.state
+        h = self.params.dt[None]
+        ti.loop_config(serialize=m.loops.light)
+        for p in range(m.live_particles[None]):
+            if self.hand.moves_freely(m.w, p) or self.hand.held[p]:
+                st.v[p] += self.dv[p]
+                st.x[p] += h * st.v[p]
+            if ti.static(self.physics.features.strain_limit):
+                self.physics.x_pre[p] = st.x[p]
 
     # ---- the solve
-    def step(self, tol, max_iter):
+    def substep(self, s, sweeps, tear):
+        sc = self.params.scene
+        self.solve(sc.cg_tol, sc.cg_iters)              # writes x_pre
+        return self.physics.after_integration(False, sweeps, tear)
+
+    def solve(self, tol, max_iter):
         """One backward Euler step; CG stops when the preconditioned residual has fallen by
         `tol` (relative, r.z / r0.z0 < tol^2) or after max_iter iterations."""
         rz = rz0 = self.prepare()

@@ -10,20 +10,27 @@ would span the new gap are cut: a structural or shear spring lives while its end
 triangle or face each other across a quad's diagonal, a bend spring while a structural spring
 pair still joins its ends through a middle particle.
 
-The kernel `find_overstrained` runs every substep; the topology edit runs here, on numpy
-mirrors of the mesh, only in substeps where a spring is over the threshold, and pushes the
-changed arrays back to the fields. Nothing is compacted: split particles go to spare slots.
+The candidate search (TearModel.find_pass) runs every substep; the topology edit runs here, on
+numpy mirrors of the mesh, only in substeps where a spring is over the threshold, and pushes
+the changed arrays back to the fields. Nothing is compacted: split particles go to spare
+slots, and the simulation copies their parents' state into them (notify_model_changed).
 """
 import sys
 
 import numpy as np
+import taichi as ti
 
-from .grid import BEND, STRUCTURAL
+from ..model import Family
+from .base import Change, TearModel
 
 
-class Tearing:
-    def __init__(self, cloth):
-        c = self.cloth = cloth
+@ti.data_oriented
+class VertexSplit(TearModel):
+    name = "split"
+
+    def __init__(self, model, state, params, hand):
+        super().__init__(model, state, params, hand)
+        c = model
         top = c.top
         P, S = len(top.rest), len(top.springs)
         self.count, self.springs = P, S
@@ -48,35 +55,38 @@ class Tearing:
         self.held = set()
         self.stuck, self.substep = {}, 0
         self.reserve = min(8, max(1, (self.capacity - P) // 4))
-        self.breaks = 0             # springs that passed tear_strain and split a vertex
-        self.max_per_step = c.scene.tear_max_per_step
+        self.splits = []            # (parent, copy) of the current apply
         # Taichi compiles a copy kernel per field on its first to_numpy/from_numpy: do those
         # now, with the unchanged state, not in the frame of the first tear (a ~0.25 s stall)
-        c.cand.to_numpy()
-        c.cand_strain.to_numpy()
-        self.write_fields(c.x.to_numpy(), c.v.to_numpy())
+        self.cand.to_numpy()
+        self.cand_strain.to_numpy()
+        state.x.to_numpy()
+        state.v.to_numpy()
+        self.write_fields()
+        state.copy_particles([0], [0])
 
     # ------------------------------------------------------------ per substep
-    def process(self, n_candidates):
+    def apply(self, n_candidates):
         """Break up to tear_max_per_step of the candidate springs, worst first. A spring that
         could not split (its free end has all triangles on one side, or both ends are held)
         waits RETRY substeps before it is tried again, so it costs little meanwhile."""
-        c = self.cloth
         self.substep += 1
-        n = min(n_candidates, c.candidate_capacity)
-        cand = c.cand.to_numpy()[:n]
-        strain = c.cand_strain.to_numpy()[:n]
+        n = min(n_candidates, self.candidate_capacity)
+        cand = self.cand.to_numpy()[:n]
+        strain = self.cand_strain.to_numpy()[:n]
         fresh = [k for k in np.lexsort((cand, -strain))      # worst first; ties by index
                  if self.stuck.get(int(cand[k]), -self.RETRY) <= self.substep - self.RETRY]
         if not fresh:
-            return 0
-        x, v = c.x.to_numpy(), c.v.to_numpy()
+            return None
+        x, v = self.state.x.to_numpy(), self.state.v.to_numpy()
         if not (np.isfinite(x).all() and np.isfinite(v).all()):
-            return 0                # blown up: the end-of-frame check reports it
-        self.held = set(c.held_ids)
+            return None             # blown up: the end-of-frame check reports it
+        self.held = set(self.hand.ids)
+        self.splits = []
         breaks = 0
+        max_per_step = self.params.scene.tear_max_per_step
         for k in fresh:
-            if breaks >= self.max_per_step:
+            if breaks >= max_per_step:
                 break
             if not self.room():
                 if not self.full_warned:
@@ -92,9 +102,11 @@ class Tearing:
                 self.breaks += 1
             else:
                 self.stuck[s] = self.substep
-        if breaks:
-            self.push(x, v)
-        return breaks
+        if not breaks:
+            return None
+        self.write_fields()
+        self.model.intact[None] = 0     # the grid stencil no longer describes the springs
+        return Change(splits=self.splits, breaks=breaks)
 
     RETRY = 40
 
@@ -139,6 +151,7 @@ class Tearing:
             w = self.count
             self.count += 1
             x[w], v[w], self.mass[w], self.color[w] = x[u], v[u], share, self.color[u]
+            self.splits.append((u, w))
             for t in group:
                 self.tri[t][self.tri[t] == u] = w
                 self.remove(self.vt, u, t)
@@ -222,8 +235,8 @@ class Tearing:
         if not self.alive[s]:
             return True
         a, b = (int(e) for e in self.ends[s])
-        if self.family[s] == BEND:
-            return bool(self.neighbours(a, STRUCTURAL) & self.neighbours(b, STRUCTURAL))
+        if self.family[s] == Family.BEND:
+            return bool(self.neighbours(a, Family.STRUCTURAL) & self.neighbours(b, Family.STRUCTURAL))
         ta, tb = self.tris_of(a), self.tris_of(b)
         if set(ta) & set(tb):
             return True
@@ -276,19 +289,13 @@ class Tearing:
             self.remove(self.adj, int(self.ends[s][e]), 2 * s + e)
 
     # ------------------------------------------------------------ back to the fields
-    def push(self, x, v):
-        self.write_fields(x, v)
-        self.cloth.topology_version += 1
-        self.cloth.intact[None] = 0     # the grid stencil no longer describes the springs
-
-    def write_fields(self, x, v):
-        c = self.cloth
-        c.x.from_numpy(x)
-        c.v.from_numpy(v)
-        real = c._np_real
+    def write_fields(self):
+        """The numpy mirrors of the topology and the masses to the model's fields (the
+        positions and velocities of copies are the simulation's: notify_model_changed)."""
+        c = self.model
+        real = c.np_real
         c.m.from_numpy(self.mass.astype(real))
         w = np.where(self.pinned | (self.mass <= 0), 0.0, 1.0 / np.maximum(self.mass, 1e-300))
-        w[sorted(self.held)] = 0.0          # held by the hand (their masses never change)
         c.w.from_numpy(w.astype(real))
         c.tri.from_numpy(self.tri.ravel().astype(np.int32))
         c.vt.from_numpy(self.vt)
@@ -301,3 +308,14 @@ class Tearing:
         c.base_color.from_numpy(self.color)
         c.live_particles[None] = self.count
         c.live_springs[None] = self.springs
+
+    def push(self, x, v):
+        """Write the mirrors, x and v (numpy, as edited by hand: tests) to the fields, and
+        report the change (the simulation bumps its topology version)."""
+        self.write_fields()
+        self.state.x.from_numpy(x)
+        self.state.v.from_numpy(v)
+        self.model.intact[None] = 0
+        if self.on_change is not None:
+            self.on_change(Change(splits=list(self.splits)))
+        self.splits = []

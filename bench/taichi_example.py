@@ -4,7 +4,7 @@ CPU backend. `load()` puts it in the running Taichi program, so `python main.py 
 drape --compare-example` can time it frame by frame alternating with ours (both see the same
 machine load). Run alone, this script times only the example and prints one JSON line:
 
-    python tools/time_taichi_example.py [--frames N]
+    python -m bench.taichi_example [--frames N]
 """
 import argparse
 import contextlib

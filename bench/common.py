@@ -1,0 +1,62 @@
+"""What every benchmark shares: the machine's description, frame timing after a warm-up that
+compiles every kernel, and interleaved timing (a frame of each cloth in turn, so drift on a
+shared machine hits them all alike)."""
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+import taichi as ti
+
+from cloth.script import DragScript
+
+
+def machine():
+    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(), "python": platform.python_version(),
+            "taichi": ".".join(str(v) for v in ti.__version__)}
+
+
+def time_frames(cloth, frames, warmup=3, profile=False):
+    """Per-frame wall times (ms) of cloth.step(), synchronised, after `warmup` frames; with
+    `profile` (Taichi started with kernel_profiler) the kernel profile of the timed frames."""
+    script = DragScript(cloth, cloth.scene.drags)
+    times = []
+    for k in range(warmup + frames):
+        if profile and k == warmup:
+            ti.sync()
+            ti.profiler.clear_kernel_profiler_info()
+        script.before_frame()
+        t0 = time.perf_counter()
+        cloth.step()
+        ti.sync()
+        if k >= warmup:
+            times.append(1e3 * (time.perf_counter() - t0))
+    if profile:
+        ti.profiler.print_kernel_profiler_info()
+    return times
+
+
+def shape_after(cloth, seconds):
+    """Mean height and spread (RMS distance from the centroid) of the cloth after `seconds`."""
+    while cloth.time < seconds - 1e-9:
+        cloth.step()
+    x = cloth.positions().astype(np.float64)
+    return float(x[:, 1].mean()), float(np.sqrt(((x - x.mean(0)) ** 2).sum(1).mean()))
+
+
+def interleaved(cloths, rounds):
+    """Median ms per frame of each cloth, timed a frame of each in turn (so drift on a shared
+    machine hits all of them alike), after a warm-up frame each."""
+    times = {k: [] for k in cloths}
+    for c in cloths.values():
+        c.step()
+    ti.sync()
+    for _ in range(rounds):
+        for k, c in cloths.items():
+            t0 = time.perf_counter()
+            c.step()
+            ti.sync()
+            times[k].append(1e3 * (time.perf_counter() - t0))
+    return {k: statistics.median(v) for k, v in times.items()}

@@ -1,0 +1,43 @@
+"""The values a user changes while the cloth runs (sliders, --set), in 0-D fields: Taichi
+compiles Python values into kernels as constants, so these must be fields to change without
+recompiling. One place holds them all; `scene` is the Scene they were last set from."""
+import taichi as ti
+
+
+@ti.data_oriented
+class LiveParams:
+    def __init__(self, real):
+        self.k_family = ti.Vector.field(3, real, ())   # ks, ks_shear, ks_bend (N per strain)
+        self.kd = ti.field(real, ())                   # spring damper (N s/m)
+        self.drag = ti.field(real, ())
+        self.gravity = ti.Vector.field(3, real, ())    # m/s^2
+        self.wind = ti.Vector.field(3, real, ())       # m/s
+        self.wind_coeff = ti.field(real, ())
+        self.wind_on = ti.field(ti.i32, ())
+        self.dt = ti.field(real, ())                   # substep (s)
+        self.explicit = ti.field(ti.i32, ())           # 1: explicit Euler's update (seed eq. 7)
+        self.strain_limit = ti.field(real, ())
+        self.friction = ti.field(real, ())
+        self.tear_strain = ti.field(real, ())
+        self.scene = None
+
+    def set(self, sc):
+        """Copy a scene's live values into the fields (no recompilation)."""
+        self.scene = sc
+        self.k_family[None] = (sc.ks, sc.ks_shear, sc.ks_bend)
+        self.kd[None] = sc.kd
+        self.drag[None] = sc.drag
+        self.gravity[None] = (0.0, -sc.gravity, 0.0)
+        self.wind[None] = sc.wind
+        self.wind_coeff[None] = sc.wind_coeff
+        self.wind_on[None] = int(self.wind_blows)
+        self.dt[None] = sc.dt
+        self.explicit[None] = int(sc.integrator == "explicit_euler")
+        self.strain_limit[None] = sc.strain_limit
+        self.friction[None] = sc.friction
+        self.tear_strain[None] = sc.tear_strain
+
+    @property
+    def wind_blows(self):
+        sc = self.scene
+        return bool(any(c != 0 for c in sc.wind) and sc.wind_coeff > 0)

@@ -1,0 +1,266 @@
+"""The passes of a substep, shared by every solver and every path (Bartels 2014, the seed:
+sections 2 to 5). In order:
+
+    integrate            the solver's own: forces (seed eq. 3, 4) and one time step
+                         (eq. 7, eq. 10, BDF2 or XPBD)
+    limit_strain         Provot's constraints, Gauss-Seidel, colour by colour
+    correct_velocities   v += (x - x_before) / h for what the constraints moved
+    collide              projection onto ground, spheres, boxes (Mueller et al. 2007)
+    find_tears           the tear model's candidates
+
+Each pass is a ti.func so that a solver can run a whole substep as one kernel launch; a
+solver whose integration needs several launches (CG, XPBD's sweeps) runs the rest through
+`after_integration`. A fast path (the one-pass `advance`, the SIMD lanes) is a faster form of
+the same passes, built from the same functions of cloth/physics.py.
+"""
+import taichi as ti
+
+from .model import Family
+from .physics import (drag_force, project_box, project_sphere, spring_force,
+                      strain_correction, wind_force)
+
+SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
+SUBSTEP = ("integrate", "limit_strain", "correct_velocities", "collide", "find_tears")
+
+
+@ti.data_oriented
+class Physics:
+    """The forces, constraints and checks of one cloth: model, state, live parameters and
+    the hand, read in kernels. `tears` is the tear model (or None), whose candidate search is
+    the last pass."""
+
+    def __init__(self, model, state, params, hand):
+        self.model, self.state, self.params, self.hand = model, state, params, hand
+        self.real = model.real
+        self.features = model.features
+        self.tears = None
+        # positions before the constraints, for correct_velocities
+        self.x_pre = ti.Vector.field(3, model.real, model.capacity) if model.features.strain_limit else None
+        self.bad = ti.field(ti.i32, ())
+
+    # ---------------------------------------------------------------- forces
+    @ti.func
+    def force_on(self, p, x: ti.template(), v: ti.template(), stencil: ti.template()):
+        """F = gravity + drag + wind (seed eq. 3) + springs with dampers (seed eq. 4) on p,
+        read from x, v only: gathered per particle, so thread order does not matter.
+        `stencil`: the grid's spring offsets, or None to read the per-particle lists. A grid
+        that can tear reads the stencil while it is intact and the lists after its first
+        tear: a branch at run time, so the first tear compiles nothing."""
+        vp = v[p]
+        fp = self.external_force(p, vp)
+        if ti.static(stencil and self.features.tearing):
+            if self.model.intact[None]:
+                fp += self.stencil_springs(p, x, v, stencil)
+            else:
+                fp += self.list_springs(p, x, v)
+        elif ti.static(stencil):
+            fp += self.stencil_springs(p, x, v, stencil)
+        else:
+            fp += self.list_springs(p, x, v)
+        return fp
+
+    @ti.func
+    def stencil_springs(self, p, x: ti.template(), v: ti.template(), stencil: ti.template()):
+        """Springs of an intact grid: neighbours and rest lengths follow from the offsets."""
+        n = ti.static(self.model.n)
+        i, j = p // n, p % n
+        xp, vp, kd = x[p], v[p], self.params.kd[None]
+        fp = ti.zero(xp)
+        for o in ti.static(stencil):
+            di, dj, fam = ti.static(o[0], o[1], o[2])
+            L = self.real(o[3])     # a typed constant: full precision in a float64 cloth
+            if 0 <= i + di < n and 0 <= j + dj < n:
+                q = p + di * n + dj
+                k = self.params.k_family[None][fam] / L
+                fp += spring_force(xp, x[q], vp, v[q], k, kd, L)
+        return fp
+
+    @ti.func
+    def list_springs(self, p, x: ti.template(), v: ti.template()):
+        """Springs from p's packed list (-1 ends it), as tearing leaves them."""
+        m = self.model
+        xp, vp, kd = x[p], v[p], self.params.kd[None]
+        fp = ti.zero(xp)
+        for k in range(m.max_springs):
+            e = m.adj[p, k]
+            if e < 0:
+                break
+            s = e >> 1
+            q = m.spring_b[s] if (e & 1) == 0 else m.spring_a[s]
+            L = m.spring_L[s]
+            ks = self.params.k_family[None][m.spring_family[s]] / ti.max(L, 1e-12)
+            fp += spring_force(xp, x[q], vp, v[q], ks, kd, L)
+        return fp
+
+    @ti.func
+    def external_force(self, p, vp):
+        """Gravity, drag and wind on p (seed eq. 3)."""
+        mp = self.model.m[p]
+        prm = self.params
+        fp = mp * prm.gravity[None]
+        if ti.static(self.features.drag):
+            fp += drag_force(mp, vp, prm.drag[None], self.features.quadratic_drag)
+        if ti.static(self.features.wind):
+            if prm.wind_on[None]:
+                fp += wind_force(self.state.normal[p], vp, prm.wind[None], prm.wind_coeff[None])
+        return fp
+
+    @ti.kernel
+    def compute_normals(self):
+        """Per-particle area-weighted normal / 3: a third of each incident triangle's area
+        along its normal (used by wind, seed eq. 3, and for shading)."""
+        m = self.model
+        x = ti.static(self.state.x)
+        ti.loop_config(serialize=m.loops.heavy)
+        for p in range(m.live_particles[None]):
+            acc = ti.Vector.zero(self.real, 3)
+            for k in range(ti.static(m.max_tris)):
+                t = m.vt[p, k]
+                if t >= 0:
+                    a, b, c = m.tri[3 * t], m.tri[3 * t + 1], m.tri[3 * t + 2]
+                    acc += (x[b] - x[a]).cross(x[c] - x[a]) / 6.0
+            self.state.normal[p] = acc
+
+    # ---------------------------------------------------------------- constraints
+    @ti.func
+    def constraint_passes(self, sweeps: ti.template(), tear: ti.template()):
+        """Everything after the integration, in order: Provot's sweeps and the velocity
+        correction, collisions, the tear check (returns its candidates)."""
+        if ti.static(sweeps > 0):
+            self.limit_strain_pass(sweeps)
+            self.correct_velocities_pass()
+        if ti.static(self.features.colliders):
+            self.collide_pass()
+        n = 0
+        if ti.static(tear):
+            n = self.tears.find_pass()
+        return n
+
+    @ti.kernel
+    def after_integration(self, save_x: ti.template(), sweeps: ti.template(),
+                          tear: ti.template()) -> ti.i32:
+        """The constraint passes for a solver that integrated in kernels of its own
+        (save_x: first keep x for the velocity correction)."""
+        if ti.static(save_x and sweeps > 0):
+            self.save_x_pre_pass()
+        return self.constraint_passes(sweeps, tear)
+
+    @ti.func
+    def save_x_pre_pass(self):
+        ti.loop_config(serialize=self.model.loops.light)
+        for p in range(self.model.live_particles[None]):
+            self.x_pre[p] = self.state.x[p]
+
+    @ti.func
+    def limit_strain_pass(self, sweeps: ti.template()):
+        """`sweeps` Gauss-Seidel sweeps of Provot's strain limit over structural and shear
+        springs, colour by colour (no two springs of a colour share a particle: no races).
+        Small colours run as one serial loop over the sweeps; colours worth threads get one
+        parallel loop each, the sweeps unrolled (more code to compile, so only there)."""
+        tau = self.params.strain_limit[None]
+        if ti.static(self.model.loops.colours):
+            ti.loop_config(serialize=True)
+            for _ in range(sweeps):
+                self.limit_sweep(tau)
+        else:
+            for _ in ti.static(range(sweeps)):
+                self.limit_sweep(tau)
+
+    @ti.func
+    def limit_sweep(self, tau):
+        """One sweep: each colour's springs, then the twins made by tearing, which belong to
+        no colour, in one serial pass."""
+        m = self.model
+        for c in ti.static(range(m.colour_count)):
+            for s in range(m.colour_begin[c], m.colour_end[c]):
+                if m.spring_alive[s]:
+                    self.limit_spring(s, tau)
+        if ti.static(self.features.tearing):
+            ti.loop_config(serialize=True)
+            for s in range(m.spring_count, m.live_springs[None]):
+                if m.spring_alive[s] and m.spring_family[s] != Family.BEND:
+                    self.limit_spring(s, tau)
+
+    @ti.func
+    def limit_spring(self, s, tau):
+        """Provot's correction of spring s, split by inverse mass (see strain_correction)."""
+        m = self.model
+        x = ti.static(self.state.x)
+        a, b = m.spring_a[s], m.spring_b[s]
+        wa, wb = self.hand.inv_mass(m.w, a), self.hand.inv_mass(m.w, b)
+        dc = strain_correction(x[a], x[b], wa, wb, m.spring_L[s], tau)
+        x[a] += wa * dc
+        x[b] -= wb * dc
+
+    @ti.func
+    def correct_velocities_pass(self):
+        """After position constraints: v += (x - x_before) / h (Provot 1995; Mueller 2007)."""
+        h = self.params.dt[None]
+        m, st = self.model, self.state
+        ti.loop_config(serialize=m.loops.light)
+        for p in range(m.live_particles[None]):
+            if self.hand.moves_freely(m.w, p):
+                st.v[p] += (st.x[p] - self.x_pre[p]) / h
+
+    # ---------------------------------------------------------------- collisions
+    @ti.func
+    def collide_particle(self, xp, vp, mu):
+        """Project out of the ground, spheres and boxes, cancel the inward velocity, apply
+        Coulomb friction (constraint projection, Mueller et al. 2007)."""
+        m = self.model
+        if ti.static(self.features.ground):
+            gy = m.ground_y[None]
+            if xp.y < gy:
+                xp.y = gy
+                if vp.y < 0:
+                    vn = -vp.y
+                    vp.y = 0.0
+                    vt = ti.Vector([vp.x, 0.0, vp.z])
+                    st = vt.norm()
+                    if st > 1e-12:
+                        vp -= ti.min(1.0, mu * vn / st) * vt
+        for i in ti.static(range(self.features.spheres)):
+            xp, vp = project_sphere(xp, vp, m.sphere_c[i], m.sphere_r[i], mu)
+        for i in ti.static(range(self.features.boxes)):
+            xp, vp = project_box(xp, vp, m.box_lo[i], m.box_hi[i], mu)
+        return xp, vp
+
+    @ti.func
+    def collide_pass(self):
+        """Collisions for every free particle (see collide_particle)."""
+        m, st = self.model, self.state
+        mu = self.params.friction[None]
+        ti.loop_config(serialize=m.loops.light)
+        for p in range(m.live_particles[None]):
+            if self.hand.moves_freely(m.w, p):
+                st.x[p], st.v[p] = self.collide_particle(st.x[p], st.v[p], mu)
+
+    # ---------------------------------------------------------------- checks
+    @ti.kernel
+    def find_nonfinite(self) -> ti.i32:
+        """Smallest index of a particle whose x or v is NaN or infinite, or that moves faster
+        than SPEED_LIMIT (a blow-up that Provot's limit keeps finite), else -1."""
+        m, st = self.model, self.state
+        self.bad[None] = 2147483647
+        ti.loop_config(serialize=m.loops.light)
+        for p in range(m.live_particles[None]):
+            vp = st.v[p]
+            if nonfinite(st.x[p].sum() + vp.sum(), self.real) or vp.dot(vp) > SPEED_LIMIT ** 2:
+                ti.atomic_min(self.bad[None], p)
+        r = self.bad[None]
+        if r == 2147483647:
+            r = -1
+        return r
+
+
+@ti.func
+def nonfinite(s, real: ti.template()):
+    """NaN or infinity, read from the exponent bits: comparisons like s != s are folded
+    away under fast math. A sum is non-finite if any term is (or if it overflows)."""
+    r = False
+    if ti.static(real == ti.f64):
+        e = ti.i64(0x7FF0000000000000)
+        r = (ti.bit_cast(s, ti.i64) & e) == e
+    else:
+        r = (ti.bit_cast(s, ti.i32) & 0x7F800000) == 0x7F800000
+    return r

@@ -1,0 +1,66 @@
+"""The solvers, one registry. Every place that lists integrators reads it: the scene's
+validation (`--set integrator=`), the app's panel, the study, the plots' colours and the
+stability prediction.
+
+A solver is a class with `substep(s, sweeps, tear) -> candidates` (integrate, then the shared
+constraint passes of cloth/passes.py), and optionally `step_frame(substeps)` (a whole frame in
+one go, where a fast path exists), `notify_model_changed(change)` (a tear changed the
+topology) and `restart()` (the state was replaced: drop any history).
+"""
+import importlib
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SolverInfo:
+    name: str               # the --set integrator value
+    label: str              # for panels and plots
+    colour: tuple           # plot colour (RGB 0-255); its +provot variant is drawn lighter
+    module: str             # cloth.solvers.<module>
+    cls: str                # the class there (one instance per cloth serves each name)
+    forces_only: bool       # one force evaluation a step: the grid fast paths (stencil, lanes) apply
+    reads_lists: bool       # reads the per-spring lists (no stencil-only grids)
+    tears_on_force: bool    # can break a spring on its constraint force (tear_force)
+    order: int              # order of accuracy
+    summary: str
+
+    def stable_dt(self, w, g):
+        """Largest stable step for the fastest mode x'' = -w^2 x - g x' (inf: A-stable)."""
+        if w == 0:
+            return math.inf
+        if self.name == "symplectic_euler":
+            # trace/determinant of its 2x2 update: stable while h^2 w^2 + 2 h g < 4
+            return (math.sqrt(g * g + 4 * w * w) - g) / (w * w)
+        if self.name == "explicit_euler":
+            # |lambda|^2 = 1 - h g + h^2 w^2 of the update's eigenvalues: h < g / w^2
+            return g / (w * w)
+        return math.inf
+
+
+SOLVERS = {s.name: s for s in (
+    SolverInfo("explicit_euler", "explicit Euler", (214, 96, 77), "euler", "Euler", True, False,
+               False, 1, "seed eq. 7: x and v from the old state; unstable without damping"),
+    SolverInfo("symplectic_euler", "symplectic Euler", (33, 102, 172), "euler", "Euler", True,
+               False, False, 1, "v from the forces, then x from the new v; stable below 2/w"),
+    SolverInfo("implicit_euler", "implicit Euler", (27, 120, 55), "implicit_euler",
+               "ImplicitEuler", False, True, False, 1,
+               "Baraff-Witkin (seed eq. 10), conjugate gradient; any step, damps the motion"),
+    SolverInfo("xpbd", "XPBD", (118, 42, 131), "xpbd", "XPBD", False, True, True, 1,
+               "springs as compliant constraints (Macklin et al. 2016), coloured Gauss-Seidel"),
+)}
+NAMES = tuple(SOLVERS)
+
+
+def info(name):
+    return SOLVERS[name]
+
+
+def tears_on_force(scene):
+    """Does this scene break springs on their constraint force (XPBD's tear_force)?"""
+    return SOLVERS[scene.integrator].tears_on_force and scene.tear_force > 0
+
+
+def solver_class(name):
+    s = SOLVERS[name]
+    return getattr(importlib.import_module(f"{__name__}.{s.module}"), s.cls)

@@ -1,0 +1,67 @@
+"""The tear-model interface. A tear model
+  1. finds candidates from the state: `find_pass`, the last pass of a substep (a ti.func, so it
+     runs inside the substep's one kernel launch); by default the structural and shear springs
+     still stretched past tear_strain after Provot's limit (the load it could not take);
+  2. applies a change to the model: `apply(n)`, given the candidates' count, edits the topology
+     in the model's spare slots and returns a Change (or None);
+  3. lets the simulation tell the state and the solvers (Simulation.notify_model_changed, as
+     Newton's notify_model_changed does): split particles inherit every per-particle state
+     field, solvers drop what they cached about the topology.
+"""
+from dataclasses import dataclass, field
+
+import taichi as ti
+
+from ..model import Family
+
+CANDIDATE_CAPACITY = 4096       # candidates one substep can report
+
+
+@dataclass
+class Change:
+    """What a tear did to the model: particle copies made (parent, copy), in creation order."""
+    splits: list = field(default_factory=list)
+    breaks: int = 0
+
+
+@ti.data_oriented
+class TearModel:
+    name = "?"
+
+    def __init__(self, model, state, params, hand):
+        self.model, self.state, self.params, self.hand = model, state, params, hand
+        self.candidate_capacity = CANDIDATE_CAPACITY
+        self.cand = ti.field(ti.i32, self.candidate_capacity)
+        self.cand_strain = ti.field(model.real, self.candidate_capacity)
+        self.n_cand = ti.field(ti.i32, ())
+        self.breaks = 0             # springs broken so far
+        self.on_change = None       # the simulation's notify_model_changed, for edits made by hand
+
+    @ti.func
+    def find_pass(self):
+        """Structural and shear springs still stretched past tear_strain at the end of the
+        substep: Provot's limit could not pull them back, so they are overloaded."""
+        m = self.model
+        x = ti.static(self.state.x)
+        self.n_cand[None] = 0
+        eps = self.params.tear_strain[None]
+        ti.loop_config(serialize=m.loops.light)
+        for s in range(m.live_springs[None]):
+            if eps > 0 and m.spring_alive[s] and m.spring_family[s] != Family.BEND:
+                L = m.spring_L[s]
+                d = x[m.spring_a[s]] - x[m.spring_b[s]]
+                lim = (1.0 + eps) * L
+                if d.dot(d) > lim * lim:       # e > eps without a root for the springs that pass
+                    e = d.norm() / L - 1.0
+                    k = ti.atomic_add(self.n_cand[None], 1)
+                    if k < self.candidate_capacity:
+                        self.cand[k], self.cand_strain[k] = s, e
+        return self.n_cand[None]
+
+    @ti.kernel
+    def find(self) -> ti.i32:
+        return self.find_pass()
+
+    def apply(self, n_candidates):
+        """Edit the model for up to n candidates; returns a Change or None."""
+        raise NotImplementedError
