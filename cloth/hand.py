@@ -12,12 +12,13 @@ NO_PARTICLE = -1
 
 @ti.data_oriented
 class Hand:
-    def __init__(self, capacity, real):
-        self.grabbed = ti.field(ti.i32, ())            # the particle under the hand, or -1
-        self.held = ti.field(ti.i32, capacity)         # 1: moved by the hand
-        self.offset = ti.Vector.field(3, real, capacity)   # from the hand's goal (m)
-        self.target = ti.Vector.field(3, real, ())    # the grabbed particle's goal this substep
-        self.release()
+    def __init__(self, capacity, real, g):
+        self.grabbed = g.field(ti.i32, ())            # the particle under the hand, or -1
+        self.held = g.field(ti.i32, capacity)         # 1: moved by the hand
+        self.offset = g.vector(3, real, capacity)   # from the hand's goal (m)
+        self.target = g.vector(3, real, ())    # the grabbed particle's goal this substep
+        self.ids = []
+        self._from = self._to = None
 
     def release(self):
         self.grabbed[None] = NO_PARTICLE

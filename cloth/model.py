@@ -71,7 +71,7 @@ class Model:
     per-particle spring lists exist (Provot's sweeps, tearing, the implicit solvers and XPBD read
     them); a grid without them keeps its springs in the stencil alone."""
 
-    def __init__(self, scene, top, real, features, spring_lists, grid=True):
+    def __init__(self, scene, top, real, features, spring_lists, grid, g):
         self.scene, self.top, self.real, self.features = scene, top, real, features
         P0, S0, T = len(top.rest), len(top.springs), len(top.triangles)
         self.particle_count, self.spring_count, self.triangle_count = P0, S0, T
@@ -84,42 +84,42 @@ class Model:
         # every grid has its stencil; a grid that can tear reads it only while intact
         self.grid_stencil = stencil_of(top) if grid else None
 
-        self.w = ti.field(real, P)            # inverse mass (1/kg); 0 = pinned
-        self.m = ti.field(real, P)            # mass (kg)
-        self.live_particles = ti.field(ti.i32, ())
-        self.intact = ti.field(ti.i32, ())    # 1 until the first tear: the stencil describes the springs
+        self.w = g.field(real, P)            # inverse mass (1/kg); 0 = pinned
+        self.m = g.field(real, P)            # mass (kg)
+        self.live_particles = g.field(ti.i32, ())
+        self.intact = g.field(ti.i32, ())    # 1 until the first tear: the stencil describes the springs
 
         # Springs: ends, rest length (m), family; `alive` lets tearing cut them.
         Sf = max(1, S) if spring_lists else 1
-        self.live_springs = ti.field(ti.i32, ())
-        self.spring_a = ti.field(ti.i32, Sf)
-        self.spring_b = ti.field(ti.i32, Sf)
-        self.spring_L = ti.field(real, Sf)
-        self.spring_family = ti.field(ti.i32, Sf)
-        self.spring_alive = ti.field(ti.i32, Sf)
+        self.live_springs = g.field(ti.i32, ())
+        self.spring_a = g.field(ti.i32, Sf)
+        self.spring_b = g.field(ti.i32, Sf)
+        self.spring_L = g.field(real, Sf)
+        self.spring_family = g.field(ti.i32, Sf)
+        self.spring_alive = g.field(ti.i32, Sf)
         # colour ranges: structural and shear first (Provot visits those), then bend (XPBD
         # visits all)
         self.all_colours = list(top.colours) + list(top.bend_colours or [])
         self.colour_count = len(top.colours)
-        self.colour_begin = ti.field(ti.i32, max(1, len(self.all_colours)))
-        self.colour_end = ti.field(ti.i32, max(1, len(self.all_colours)))
+        self.colour_begin = g.field(ti.i32, max(1, len(self.all_colours)))
+        self.colour_end = g.field(ti.i32, max(1, len(self.all_colours)))
 
         # Per-particle adjacency, for gathers without float atomics (deterministic).
         deg = np.bincount(top.springs.ravel(), minlength=P) if S0 else np.zeros(P, int)
         self.max_springs = max(1, int(deg.max()) if P else 1) + (4 if spare else 0)
-        self.adj = ti.field(ti.i32, (P if spring_lists else 1, self.max_springs))  # 2s+end
+        self.adj = g.field(ti.i32, (P if spring_lists else 1, self.max_springs))  # 2s+end
         tdeg = np.bincount(top.triangles.ravel(), minlength=P) if T else np.zeros(P, int)
         self.max_tris = max(1, int(tdeg.max()) if T else 1)
-        self.vt = ti.field(ti.i32, (P, self.max_tris))           # incident triangles, -1 empty
-        self.tri = ti.field(ti.i32, max(1, 3 * T))               # flat, as GGUI wants indices
-        self.base_color = ti.Vector.field(3, ti.f32, P)
+        self.vt = g.field(ti.i32, (P, self.max_tris))           # incident triangles, -1 empty
+        self.tri = g.field(ti.i32, max(1, 3 * T))               # flat, as GGUI wants indices
+        self.base_color = g.vector(3, ti.f32, P)
 
         f = features
-        self.sphere_c = ti.Vector.field(3, real, max(1, f.spheres))
-        self.sphere_r = ti.field(real, max(1, f.spheres))
-        self.box_lo = ti.Vector.field(3, real, max(1, f.boxes))
-        self.box_hi = ti.Vector.field(3, real, max(1, f.boxes))
-        self.ground_y = ti.field(real, ())
+        self.sphere_c = g.vector(3, real, max(1, f.spheres))
+        self.sphere_r = g.field(real, max(1, f.spheres))
+        self.box_lo = g.vector(3, real, max(1, f.boxes))
+        self.box_hi = g.vector(3, real, max(1, f.boxes))
+        self.ground_y = g.field(real, ())
 
         arch = ti.lang.impl.current_cfg().arch
         self.cpu = arch in (ti.x64, ti.arm64)
@@ -128,7 +128,6 @@ class Model:
                            light=self.cpu and max(P, S) < PARALLEL_MIN_LIGHT,
                            colours=self.cpu and widest < PARALLEL_MIN_LIGHT,
                            lanes=P < PARALLEL_MIN_LANES)
-        self.reset()
 
     @property
     def np_real(self):

@@ -6,19 +6,19 @@ import taichi as ti
 
 @ti.data_oriented
 class LiveParams:
-    def __init__(self, real):
-        self.k_family = ti.Vector.field(3, real, ())   # ks, ks_shear, ks_bend (N per strain)
-        self.kd = ti.field(real, ())                   # spring damper (N s/m)
-        self.drag = ti.field(real, ())
-        self.gravity = ti.Vector.field(3, real, ())    # m/s^2
-        self.wind = ti.Vector.field(3, real, ())       # m/s
-        self.wind_coeff = ti.field(real, ())
-        self.wind_on = ti.field(ti.i32, ())
-        self.dt = ti.field(real, ())                   # substep (s)
-        self.explicit = ti.field(ti.i32, ())           # 1: explicit Euler's update (seed eq. 7)
-        self.strain_limit = ti.field(real, ())
-        self.friction = ti.field(real, ())
-        self.tear_strain = ti.field(real, ())
+    def __init__(self, real, g):
+        self.k_family = g.vector(3, real, ())   # ks, ks_shear, ks_bend (N per strain)
+        self.kd = g.field(real, ())                   # spring damper (N s/m)
+        self.drag = g.field(real, ())
+        self.gravity = g.vector(3, real, ())    # m/s^2
+        self.wind = g.vector(3, real, ())       # m/s
+        self.wind_coeff = g.field(real, ())
+        self.wind_on = g.field(ti.i32, ())
+        self.dt = g.field(real, ())                   # substep (s)
+        self.explicit = g.field(ti.i32, ())           # 1: explicit Euler's update (seed eq. 7)
+        self.strain_limit = g.field(real, ())
+        self.friction = g.field(real, ())
+        self.tear_strain = g.field(real, ())
         self.scene = None
 
     def set(self, sc):

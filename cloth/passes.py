@@ -16,7 +16,7 @@ the same passes, built from the same functions of cloth/physics.py.
 import taichi as ti
 
 from .model import Family
-from .physics import (drag_force, project_box, project_sphere, spring_force,
+from .physics import (drag_force, ground_contact, project_box, sphere_contact, spring_force,
                       strain_correction, wind_force)
 
 SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
@@ -29,14 +29,14 @@ class Physics:
     the hand, read in kernels. `tears` is the tear model (or None), whose candidate search is
     the last pass."""
 
-    def __init__(self, model, state, params, hand):
+    def __init__(self, model, state, params, hand, g):
         self.model, self.state, self.params, self.hand = model, state, params, hand
         self.real = model.real
         self.features = model.features
         self.tears = None
         # positions before the constraints, for correct_velocities
-        self.x_pre = ti.Vector.field(3, model.real, model.capacity) if model.features.strain_limit else None
-        self.bad = ti.field(ti.i32, ())
+        self.x_pre = g.vector(3, model.real, model.capacity) if model.features.strain_limit else None
+        self.bad = g.field(ti.i32, ())
 
     # ---------------------------------------------------------------- forces
     @ti.func
@@ -206,21 +206,15 @@ class Physics:
     @ti.func
     def collide_particle(self, xp, vp, mu):
         """Project out of the ground, spheres and boxes, cancel the inward velocity, apply
-        Coulomb friction (constraint projection, Mueller et al. 2007)."""
+        Coulomb friction (constraint projection, Mueller et al. 2007); for a free particle."""
         m = self.model
+        moving = True
         if ti.static(self.features.ground):
-            gy = m.ground_y[None]
-            if xp.y < gy:
-                xp.y = gy
-                if vp.y < 0:
-                    vn = -vp.y
-                    vp.y = 0.0
-                    vt = ti.Vector([vp.x, 0.0, vp.z])
-                    st = vt.norm()
-                    if st > 1e-12:
-                        vp -= ti.min(1.0, mu * vn / st) * vt
+            xp[1], vp[0], vp[1], vp[2] = ground_contact(xp[1], vp[0], vp[1], vp[2], moving,
+                                                        m.ground_y[None], mu)
         for i in ti.static(range(self.features.spheres)):
-            xp, vp = project_sphere(xp, vp, m.sphere_c[i], m.sphere_r[i], mu)
+            xp[0], xp[1], xp[2], vp[0], vp[1], vp[2] = sphere_contact(
+                xp[0], xp[1], xp[2], vp[0], vp[1], vp[2], moving, m.sphere_c[i], m.sphere_r[i], mu)
         for i in ti.static(range(self.features.boxes)):
             xp, vp = project_box(xp, vp, m.box_lo[i], m.box_hi[i], mu)
         return xp, vp

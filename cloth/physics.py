@@ -1,31 +1,100 @@
-"""The physics of one spring, one constraint, one external force: pure Taichi functions,
-values in and forces or corrections out, so each can be tested on its own."""
+"""The physics of one spring, one constraint, one external force, one contact: pure Taichi
+functions, values in and forces or corrections out, so each can be tested on its own.
+
+The force, integration and contact functions take their vectors by components (dx, dy, dz
+...) and branch only through ti.select, so one function serves a single particle (scalar
+components) and the SIMD lanes of solvers/lanes.py (W-wide vector components): the fast path
+and the step-by-step path compute the same physics with the same arithmetic."""
 import taichi as ti
 
 EPS = 1e-12
 
 
 @ti.func
+def spring_coefficient(dx, dy, dz, du, dv, dw, k, kd, L):
+    """A Hooke spring with damper (Provot 1995; Bartels 2014, the seed's eq. 4) on particle 1,
+    as the coefficient a of F1 = a x12 for x12 = (dx, dy, dz), v12 = (du, dv, dw):
+    F1 = -(k (|x12| - L) + kd (v12 . u)) u with u = x12 / |x12|. At zero length x12 = 0, so the
+    spring pushes nothing (|x12| is floored at EPS: no NaN)."""
+    l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
+    inv = ti.rsqrt(l2)              # 1 / |x12|: one instruction, also on SIMD lanes
+    length = l2 * inv
+    return -(k * (length - L) + kd * (du * dx + dv * dy + dw * dz) * inv) * inv
+
+
+@ti.func
 def spring_force(x1, x2, v1, v2, k, kd, L):
-    """Force on particle 1 of a Hooke spring with damper (Provot 1995; seed eq. 4):
-    F = -k (|x12| - L) u - kd ((v1 - v2) . u) u,  u = x12 / |x12|.
-    A zero-length spring has no direction: it exerts no force instead of a NaN."""
-    x12 = x1 - x2
-    l = x12.norm()
-    f = ti.zero(x12)
-    if l > EPS:
-        u = x12 / l
-        f = -(k * (l - L) + kd * (v1 - v2).dot(u)) * u
-    return f
+    """Force on particle 1 of a Hooke spring with damper (seed eq. 4), as a vector."""
+    x12, v12 = x1 - x2, v1 - v2
+    return spring_coefficient(x12[0], x12[1], x12[2], v12[0], v12[1], v12[2], k, kd, L) * x12
+
+
+@ti.func
+def drag_coefficient(m, dc, v0, v1, v2, quadratic: ti.template()):
+    """Air drag (seed eq. 3) as s in F = -s v: quadratic s = m dc |v|, or linear s = m dc."""
+    s = m * dc
+    if ti.static(quadratic):
+        s *= ti.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    return s
 
 
 @ti.func
 def drag_force(m, v, dc, quadratic: ti.template()):
     """Air drag (seed eq. 3): quadratic F = -m dc |v| v, or linear F = -m dc v."""
-    f = -m * dc * v
-    if ti.static(quadratic):
-        f *= v.norm()
-    return f
+    return -drag_coefficient(m, dc, v[0], v[1], v[2], quadratic) * v
+
+
+@ti.func
+def euler_update(x, v, f, w, h, explicit):
+    """One step of symplectic Euler (v from the force, then x with the new v) or, with
+    `explicit`, explicit Euler (seed eq. 7: x advances with the old v). w is the inverse mass
+    (0 holds the particle still); x, v, f componentwise or whole vectors."""
+    vn = v + h * w * f
+    return x + h * ti.select(explicit, v, vn), vn
+
+
+@ti.func
+def ground_contact(x1, v0, v1, v2, moving, gy, mu):
+    """A particle below the ground y = gy goes onto it; the velocity into it is removed and
+    Coulomb friction takes up to mu times that from the tangential part (Mueller et al. 2007).
+    Componentwise (x1 is the height); `moving`: only free particles collide."""
+    hit = moving & (x1 < gy)
+    x1 = ti.select(hit, gy, x1)
+    into = hit & (v1 < 0)
+    vn = -v1
+    st = ti.sqrt(v0 * v0 + v2 * v2)
+    fr = ti.select(into & (st > EPS), ti.min(1.0, mu * vn / ti.max(st, EPS)), 0.0)
+    v1 = ti.select(into, 0.0, v1)
+    v0 -= fr * v0
+    v2 -= fr * v2
+    return x1, v0, v1, v2
+
+
+@ti.func
+def sphere_contact(x0, x1, x2, v0, v1, v2, moving, ctr, rad, mu):
+    """A particle inside a sphere goes to its surface along the radius (straight up from
+    the centre), then as contact_velocity: the inward velocity removed, Coulomb friction on
+    the rest (Mueller et al. 2007, section 3.5). Componentwise."""
+    dx, dy, dz = x0 - ctr[0], x1 - ctr[1], x2 - ctr[2]
+    l = ti.sqrt(dx * dx + dy * dy + dz * dz)
+    hit = moving & (l < rad)
+    far = l > EPS
+    inv = 1.0 / ti.max(l, EPS)
+    nx = ti.select(far, dx * inv, 0.0)
+    ny = ti.select(far, dy * inv, 1.0)
+    nz = ti.select(far, dz * inv, 0.0)
+    x0 = ti.select(hit, ctr[0] + rad * nx, x0)
+    x1 = ti.select(hit, ctr[1] + rad * ny, x1)
+    x2 = ti.select(hit, ctr[2] + rad * nz, x2)
+    vn = v0 * nx + v1 * ny + v2 * nz
+    into = hit & (vn < 0)
+    u0, u1, u2 = v0 - vn * nx, v1 - vn * ny, v2 - vn * nz
+    st = ti.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    fr = ti.select(st > EPS, ti.min(1.0, -mu * vn / ti.max(st, EPS)), 0.0)
+    v0 = ti.select(into, u0 - fr * u0, v0)
+    v1 = ti.select(into, u1 - fr * u1, v1)
+    v2 = ti.select(into, u2 - fr * u2, v2)
+    return x0, x1, x2, v0, v1, v2
 
 
 @ti.func
@@ -51,23 +120,6 @@ def strain_correction(x1, x2, w1, w2, L, limit):
     if l > lmax and w1 + w2 > 0 and l > EPS:
         dx = -(l - lmax) / (l * (w1 + w2)) * x12
     return dx
-
-
-@ti.func
-def project_sphere(x, v, c, r, mu):
-    """Push a particle inside a sphere to its surface, cancel the inward velocity and apply
-    Coulomb friction to the tangential part (Mueller et al. 2007, section 3.5)."""
-    d = x - c
-    l = d.norm()
-    xo, vo = x, v
-    if l < r:
-        nrm = ti.zero(x)
-        nrm[1] = 1.0
-        if l > EPS:
-            nrm = d / l
-        xo = c + r * nrm
-        vo = contact_velocity(v, nrm, mu)
-    return xo, vo
 
 
 @ti.func

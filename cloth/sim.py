@@ -16,6 +16,7 @@ import taichi as ti
 
 from . import grid as grid_mod
 from . import solvers, tearing
+from .fields import FieldGroup, group_of
 from .hand import Hand
 from .model import Features, Model
 from .params import LiveParams
@@ -50,15 +51,41 @@ class Cloth:
         f = self.features = Features.of(scene, interactive)
         self.info = solvers.info(scene.integrator)
         lists = (topology is not None or f.tearing or f.strain_limit or self.info.reads_lists)
-        self.model = Model(scene, top, real, f, spring_lists=lists, grid=topology is None)
-        self.state = State(self.model.capacity, real)
-        self.live = LiveParams(real)
-        self.hand = Hand(self.model.capacity, real)
-        self.physics = Physics(self.model, self.state, self.live, self.hand)
-        self.views = Views(self.model, self.state, self.model.grid_stencil)
+        g = FieldGroup()            # every field of this cloth in one tree (cloth/fields.py)
+        self.groups = [g]
+        self.model = Model(scene, top, real, f, spring_lists=lists, grid=topology is None, g=g)
+        cap = self.model.capacity
+        self.state = State(cap, real, g)
+        self.live = LiveParams(real, g)
+        self.hand = Hand(cap, real, g)
+        self.physics = Physics(self.model, self.state, self.live, self.hand, g)
+        self.views = Views(self.model, self.state, self.model.grid_stencil, g)
         self._solvers = {}
+        self._make_solver(scene.integrator, g)
+        self.tearing = None
+        if f.tearing:
+            self.tearing = tearing.make(scene.tear_model, self.model, self.state, self.live,
+                                        self.hand, g)
+            self.tearing.on_change = self.notify_model_changed
+        self.physics.tears = self.tearing
+        g.finalize()
+        for s in self._solvers.values():
+            if hasattr(s, "ready"):
+                s.ready()
         self.frame = 0
         self.reset()
+
+    def close(self):
+        """Free this cloth's fields (it cannot be used afterwards)."""
+        for grp in self.groups + [grp for s in self._solvers.values() for grp in getattr(s, "groups", [])]:
+            grp.destroy()
+        self.groups = []
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:   # noqa: BLE001 - interpreter shutdown: Taichi may be gone already
+            pass
 
     # ---------------------------------------------------------------- parts
     @property
@@ -66,36 +93,44 @@ class Cloth:
         """The Scene whose values the cloth runs with now (set_params changes it)."""
         return self.live.scene
 
+    def _make_solver(self, name, g=None):
+        cls = solvers.solver_class(name)
+        if cls not in self._solvers:
+            if g is None:           # made after the cloth's fields: a tree of its own
+                inst, grp = group_of(lambda gg: cls(self.physics, gg))
+                self.groups.append(grp)
+                if hasattr(inst, "ready"):
+                    inst.ready()
+            else:
+                inst = cls(self.physics, g)
+            self._solvers[cls] = inst
+        return self._solvers[cls]
+
     @property
     def solver(self):
-        """The scene's solver; one instance per class, made on first use (the app may switch)."""
-        cls = solvers.solver_class(self.live.scene.integrator)
-        if cls not in self._solvers:
-            self._solvers[cls] = cls(self.physics)
-        return self._solvers[cls]
+        """The solver of the integrator the cloth runs now; one instance per class (the app
+        may switch: another is made on first use)."""
+        return self._make_solver(self.live.scene.integrator)
 
     def solver_of(self, name):
         """The instance for integrator `name` if it was made, else None."""
         return self._solvers.get(solvers.solver_class(name))
 
     def reset(self):
+        """Back to the scene's start: rest positions, no tear, nothing held, scene values."""
         self.model.reset()
         x = self.top.rest
         self.state.x.from_numpy(np.pad(x, ((0, self.model.capacity - len(x)), (0, 0))).astype(self.model.np_real))
         self.state.v.fill(0)
         self.hand.release()
+        self.live.scene = None
         self.set_params(self.scene)
         self.frame, self.time, self.topology_version = 0, 0.0, 0
         for s in self._solvers.values():
             if hasattr(s, "restart"):
                 s.restart()
-        self.tearing = None
-        if self.features.tearing:
-            self.tearing = tearing.make(self.scene.tear_model, self.model, self.state,
-                                        self.live, self.hand)
-            self.tearing.on_change = self.notify_model_changed
-        self.physics.tears = self.tearing
-        self.solver                       # build the scene's solver now, not in the first frame
+        if self.tearing is not None:
+            self.tearing.reset()
 
     def set_params(self, sc):
         """Take a scene's live values (no recompilation); a new integrator takes over at the

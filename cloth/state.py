@@ -12,14 +12,14 @@ import taichi as ti
 
 @ti.data_oriented
 class State:
-    def __init__(self, capacity, real):
+    def __init__(self, capacity, real, g):
         self.capacity, self.real = capacity, real
-        self.x = ti.Vector.field(3, real, capacity)         # positions (m)
-        self.v = ti.Vector.field(3, real, capacity)         # velocities (m/s)
-        self.normal = ti.Vector.field(3, real, capacity)    # area-weighted normal / 3 (m^2)
+        self.x = g.vector(3, real, capacity)         # positions (m)
+        self.v = g.vector(3, real, capacity)         # velocities (m/s)
+        self.normal = g.vector(3, real, capacity)    # area-weighted normal / 3 (m^2)
         self.kept = [self.x, self.v]                        # copied to a split particle's copy
-        self._src = ti.field(ti.i32, COPY_BATCH)            # parent, copy index pairs
-        self._dst = ti.field(ti.i32, COPY_BATCH)
+        self._src = g.field(ti.i32, COPY_BATCH)            # parent, copy index pairs
+        self._dst = g.field(ti.i32, COPY_BATCH)
 
     def keep_per_particle(self, field):
         """Register a solver's per-particle field (shape (capacity,)) as part of the state."""

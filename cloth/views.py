@@ -8,14 +8,14 @@ from .model import Family
 
 @ti.data_oriented
 class Views:
-    def __init__(self, model, state, stencil):
+    def __init__(self, model, state, stencil, g):
         self.model, self.state = model, state
         self.stencil = stencil          # read for strain colours where no spring lists exist
         P = model.capacity
-        self.render_x = ti.Vector.field(3, ti.f32, P)
-        self.render_n = ti.Vector.field(3, ti.f32, P)
-        self.render_color = ti.Vector.field(3, ti.f32, P)
-        self.pick_key = ti.field(ti.i64, ())
+        self.render_x = g.vector(3, ti.f32, P)
+        self.render_n = g.vector(3, ti.f32, P)
+        self.render_color = g.vector(3, ti.f32, P)
+        self.pick_key = g.field(ti.i64, ())
 
     @ti.kernel
     def update_render(self, strain_colors: ti.i32, tear_strain: ti.f32):

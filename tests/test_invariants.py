@@ -109,5 +109,28 @@ def test_nan_is_detected_in_the_frame_it_appears():
     c.x[17] = (float("nan"), 0.0, 0.0)
     with pytest.raises(Unstable) as e:
         c.step()
-    assert e.value.frame == 2 and e.value.particle == 17
-    assert "frame 2" in str(e.value) and "particle 17" in str(e.value)
+    # the NaN spreads along the springs within the frame: the report names the first
+    # particle it reached (by index), which is itself non-finite
+    p = e.value.particle
+    assert e.value.frame == 2 and p <= 17
+    assert not np.isfinite(c.positions()[p]).all() or not np.isfinite(c.velocities()[p]).all()
+    assert "frame 2" in str(e.value) and f"particle {p}" in str(e.value)
+
+
+def test_cloths_free_their_fields_so_a_process_can_make_many():
+    # Taichi holds at most about 500 field trees a process and crashes past that: a cloth
+    # keeps all its fields in one tree and frees it when it goes (resets, scene switches,
+    # test suites)
+    import gc
+
+    import taichi as ti
+    prog = ti.lang.impl.get_runtime().prog
+    sc = small(scenes.load("tear"), n=8)
+    counts = []
+    for _ in range(4):
+        c = Cloth(sc)
+        c.step()
+        del c
+        gc.collect()
+        counts.append(prog.get_snode_tree_size())
+    assert counts[-1] == counts[0]

@@ -1,4 +1,7 @@
-"""The SIMD lane substep (cloth/solvers/lanes.py) computes what the scalar one-pass substep does."""
+"""The SIMD lane form of symplectic Euler (cloth/solvers/lanes.py) against the scalar one-pass
+substep: both call the same physics functions, so they differ only in rounding. Compared where
+the springs do work (a pinned cloth that swings and stretches, a cloth folding on the ball), in
+float64 so that rounding stays far below what a wrong force would change."""
 import dataclasses
 
 import numpy as np
@@ -6,11 +9,11 @@ import pytest
 import taichi as ti
 
 import scenes
-from cloth import Cloth, Sphere
+from cloth import Cloth, Sphere, stability
 from helpers import small
 
 
-def both(sc, real=ti.f32):
+def both(sc, real=ti.f64):
     a, b = Cloth(sc, real=real), Cloth(sc, real=real)
     assert a.solver.lanes is not None
     b.solver.lanes = None               # the scalar `advance`
@@ -18,44 +21,71 @@ def both(sc, real=ti.f32):
     return a, b
 
 
-@pytest.mark.parametrize("n", [32, 37, 64])       # 37: rows that do not fill the last lanes
-def test_lanes_match_the_scalar_substep_on_the_drape(n):
-    sc = small(scenes.load("drape"), n=n, size=(n - 1) / n, mass=float(n * n), kd=1e4 / n,
-               substeps=8, dt=4e-2 / 128)
-    a, b = both(sc)
-    for _ in range(3):
-        a.step()
-        b.step()
-    assert np.abs(a.positions() - b.positions()).max() < 1e-5
-    assert np.abs(a.velocities() - b.velocities()).max() < 1e-3
+def swinging(n):
+    """hanging without Provot (the fused paths), at its stable substeps: it swings down from
+    horizontal, pinned at two corners, stretching its springs by 10-15 %."""
+    sc = small(scenes.load("hanging"), n=n, strain_limit=0.0)
+    return sc.with_overrides([f"substeps={stability.stable_substeps(sc)}"])
 
 
-def test_lanes_with_pins_ground_quadratic_drag_and_float64():
-    sc = small(scenes.load("hanging"), n=33, strain_limit=0.0, ground=0.2, friction=0.5,
-               spheres=(Sphere((0.0, 0.5, 0.3), 0.25),), substeps=64, dt=1 / 3840)
-    a, b = both(sc, real=ti.f64)
-    assert a.solver.lanes.W == 8
-    for _ in range(20):
+def run(a, b, frames):
+    worst = 0.0
+    for _ in range(frames):
         a.step()
         b.step()
-    assert np.abs(a.positions() - b.positions()).max() < 1e-9
+        worst = max(worst, float(np.abs(a.positions() - b.positions()).max()))
+    return worst
+
+
+@pytest.mark.parametrize("n", [32, 37])       # 37: rows that do not fill the last lanes
+def test_lanes_match_the_scalar_substep_where_springs_work(n):
+    a, b = both(swinging(n))
+    assert run(a, b, 20) < 1e-9
+    assert a.spring_strains((0, 1)).max() > 0.05, "the springs never stretched"
     pins = np.nonzero(a.top.pinned)[0]
     assert np.array_equal(a.positions()[pins], a.top.rest[pins])
 
 
+def test_the_comparison_would_see_a_wrong_spring_force():
+    # the same runs with the scalar path's structural springs a tenth softer: the test above
+    # must then fail by orders of magnitude
+    sc = swinging(32)
+    a, b = both(sc)
+    b.set_params(dataclasses.replace(sc, ks=0.9 * sc.ks))
+    assert run(a, b, 20) > 1e-3
+
+
+def test_lanes_match_on_a_cloth_folding_over_the_ball():
+    n = 32
+    sc = small(scenes.load("drape"), n=n, size=(n - 1) / n, mass=float(n * n), kd=1e4 / n,
+               jitter=0.0, substeps=16, dt=4e-2 / 256)
+    a, b = both(sc)
+    assert run(a, b, 30) < 1e-9
+    assert np.abs(a.positions()).max() > 0 and a.penetration() <= 1e-9
+
+
+def test_lanes_with_pins_ground_quadratic_drag_and_float32():
+    sc = small(scenes.load("hanging"), n=33, strain_limit=0.0, ground=0.2, friction=0.5,
+               spheres=(Sphere((0.0, 0.5, 0.3), 0.25),), substeps=64, dt=1 / 3840)
+    a, b = both(sc, real=ti.f32)
+    assert a.solver.lanes.W == 8        # 33 rows: five to a lane
+    # float32 rounding grows as the cloth swings onto the ball: close for the first frames
+    assert run(a, b, 5) < 1e-5
+    assert a.penetration() <= 1e-6
+
+
 def test_a_grabbed_frame_falls_back_and_the_state_carries_on():
-    sc = small(scenes.load("drape"), n=32, size=31 / 32, mass=1024.0, kd=1e4 / 32,
-               substeps=8, dt=4e-2 / 128)
+    sc = swinging(32)
     a, b = both(sc)
     for c in (a, b):
         c.step()
-        p = c.particle_at(0.5, 0.5)
+        p = c.particle_at(0.5, 1.0)
         c.grab(p)
         c.drag_to(c.positions()[p] + [0.0, 0.1, 0.0])
         c.step()
         c.release()
         c.step()
-    assert np.abs(a.positions() - b.positions()).max() < 1e-5
+    assert np.abs(a.positions() - b.positions()).max() < 1e-9
 
 
 def test_a_grid_without_spring_lists_reports_the_same_stats():

@@ -11,13 +11,14 @@ Three forms of the same passes, picked once at build:
 """
 import taichi as ti
 
-from ..physics import sweep_box
+from ..fields import group_of
+from ..physics import euler_update, sweep_box
 from .lanes import Lanes, lane_width
 
 
 @ti.data_oriented
 class Euler:
-    def __init__(self, physics):
+    def __init__(self, physics, g):
         self.physics = physics
         m = self.model = physics.model
         self.state, self.params, self.hand = physics.state, physics.params, physics.hand
@@ -27,22 +28,29 @@ class Euler:
         # and without constraints between particles a substep is one pass (advance).
         self.stencil = m.grid_stencil if not f.tearing else None
         self.fused = not (f.strain_limit or f.tearing or f.wind)
-        self.f = None if self.fused else ti.Vector.field(3, m.real, m.capacity)   # forces (N)
+        self.f = None if self.fused else g.vector(3, m.real, m.capacity)   # forces (N)
         # On the CPU the fused substep of an untearable grid runs W particles an iteration;
         # box colliders need the swept test and stay on the scalar path.
         arch = ti.lang.impl.current_cfg().arch
         width = (lane_width(arch, m.real, m.n) if self.fused and self.stencil and not f.boxes
                  else None)
-        self.lanes = Lanes(physics, self.stencil, width) if width else None
+        self.lanes = Lanes(physics, self.stencil, width, g) if width else None
         # the second state buffer of `advance`; with lanes only a grabbed frame needs it
         self.x_b = self.v_b = None
+        self.groups = []                # fields made after the cloth's (Cloth.close frees them)
         if self.fused and self.lanes is None:
-            self.second_buffer()
+            self.x_b, self.v_b = (g.vector(3, self.real, m.capacity) for _ in range(2))
+
+    def ready(self):
+        if self.lanes is not None:
+            self.lanes.ready()
 
     def second_buffer(self):
         if self.x_b is None:
-            self.x_b = ti.Vector.field(3, self.real, self.model.capacity)
-            self.v_b = ti.Vector.field(3, self.real, self.model.capacity)
+            P = self.model.capacity
+            (self.x_b, self.v_b), grp = group_of(
+                lambda g: tuple(g.vector(3, self.real, P) for _ in range(2)))
+            self.groups.append(grp)
 
     def path(self):
         """'lanes xW' ('serial' when a frame is one serial kernel), 'one pass' or 'step by step'."""
@@ -120,12 +128,7 @@ class Euler:
         m, hand = self.model, self.hand
         xo, vo = xp, vp
         if hand.moves_freely(m.w, p):
-            a = m.w[p] * fp
-            if explicit:
-                xo, vo = xp + h * vp, vp + h * a
-            else:
-                vo = vp + h * a
-                xo = xp + h * vo
+            xo, vo = euler_update(xp, vp, fp, m.w[p], h, explicit)
             for b in ti.static(range(self.features.boxes)):   # no tunnelling through thin boxes
                 xo, vo = sweep_box(xp, xo, vo, m.box_lo[b], m.box_hi[b])
         elif hand.held[p]:

@@ -23,20 +23,20 @@ BLOCK = 256        # particles per partial sum: reductions in a fixed order, so 
 
 @ti.data_oriented
 class ImplicitEuler:
-    def __init__(self, physics):
+    def __init__(self, physics, g):
         self.physics = physics
         self.model, self.state, self.params, self.hand = (physics.model, physics.state,
                                                           physics.params, physics.hand)
         P, real = self.model.capacity, self.model.real
         self.real = real
-        self.dv = ti.Vector.field(3, real, P)       # the unknown
-        self.r = ti.Vector.field(3, real, P)        # residual
-        self.z = ti.Vector.field(3, real, P)        # preconditioned residual
-        self.d = ti.Vector.field(3, real, P)        # search direction
-        self.q = ti.Vector.field(3, real, P)        # A d
-        self.diag = ti.Vector.field(3, real, P)     # Jacobi preconditioner: diagonal of A
+        self.dv = g.vector(3, real, P)       # the unknown
+        self.r = g.vector(3, real, P)        # residual
+        self.z = g.vector(3, real, P)        # preconditioned residual
+        self.d = g.vector(3, real, P)        # search direction
+        self.q = g.vector(3, real, P)        # A d
+        self.diag = g.vector(3, real, P)     # Jacobi preconditioner: diagonal of A
         self.nblocks = max(1, -(-P // BLOCK))
-        self.partial = ti.field(real, self.nblocks)
+        self.partial = g.field(real, self.nblocks)
         self.iterations = 0                           # of the last solve
         self.residual = 0.0                           # its relative preconditioned residual
 

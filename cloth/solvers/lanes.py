@@ -19,7 +19,8 @@ State's ordinary fields; a frame gathers it in and scatters it back (two light p
 import numpy as np
 import taichi as ti
 
-from ..physics import EPS
+from ..physics import (drag_coefficient, euler_update, ground_contact, spring_coefficient,
+                       sphere_contact)
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
 X, Y, Z, VX, VY, VZ = range(6)
@@ -38,7 +39,7 @@ def lane_width(arch, real, n):
 
 @ti.data_oriented
 class Lanes:
-    def __init__(self, physics, stencil, width):
+    def __init__(self, physics, stencil, width, g):
         self.physics, self.stencil = physics, stencil
         self.model, self.state, self.params = physics.model, physics.state, physics.params
         self.features = physics.features
@@ -49,14 +50,18 @@ class Lanes:
         self.real = real
         self.serial = self.model.loops.lanes
         # s[buffer, component, GHOST + ib, GHOST + j]: x, y, z, vx, vy, vz of lane chunks
-        self.s = ti.Vector.field(W, real, (2, 6, R + 2 * GHOST, n + 2 * GHOST))
-        self.w = ti.Vector.field(W, real, (R, n))       # inverse mass; 0 pinned or padding
-        self.m = ti.Vector.field(W, real, (R, n))
+        self.s = g.vector(W, real, (2, 6, R + 2 * GHOST, n + 2 * GHOST))
+        self.w = g.vector(W, real, (R, n))       # inverse mass; 0 pinned or padding
+        self.m = g.vector(W, real, (R, n))
         # inside[GHOST + d, ib]: 1 in lane l if row l*R + ib + d lies in the grid, else 0
         rows = np.arange(W)[None, :] * R + np.arange(R)[:, None]
         d = np.arange(-GHOST, GHOST + 1)[:, None, None]
-        self.inside = ti.Vector.field(W, real, (2 * GHOST + 1, R))
-        self.inside.from_numpy(((rows + d >= 0) & (rows + d < n)).astype(self.model.np_real))
+        self.inside = g.vector(W, real, (2 * GHOST + 1, R))
+        self._inside = ((rows + d >= 0) & (rows + d < n)).astype(self.model.np_real)
+
+    def ready(self):
+        """After the fields exist: the lane masks."""
+        self.inside.from_numpy(self._inside)
 
     # ---- layout
     @ti.func
@@ -153,9 +158,7 @@ class Lanes:
         m, w = self.m[ib, j], self.w[ib, j]
         f0, f1, f2 = m * g[0], m * g[1], m * g[2]
         if ti.static(self.features.drag):
-            s = m * prm.drag[None]
-            if ti.static(self.features.quadratic_drag):
-                s *= ti.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            s = drag_coefficient(m, prm.drag[None], v0, v1, v2, self.features.quadratic_drag)
             f0 -= s * v0
             f1 -= s * v1
             f2 -= s * v2
@@ -167,25 +170,18 @@ class Lanes:
             dx = x0 - self.s[src, X, q, jq]
             dy = x1 - self.s[src, Y, q, jq]
             dz = x2 - self.s[src, Z, q, jq]
-            du = v0 - self.s[src, VX, q, jq]
-            dv = v1 - self.s[src, VY, q, jq]
-            dw = v2 - self.s[src, VZ, q, jq]
-            l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
-            inv = ti.rsqrt(l2)          # 1 / |x12|, one SIMD instruction
-            length = l2 * inv
-            # eq. 4 on particle 1: -(k (|x12| - L) + kd (v12 . u)) u, u = x12 / |x12|;
-            # at zero length x12 = 0 and the spring pushes nothing (as spring_force)
-            a = -(k * (length - L) + kd * (du * dx + dv * dy + dw * dz) * inv) * inv
+            a = spring_coefficient(dx, dy, dz, v0 - self.s[src, VX, q, jq],
+                                   v1 - self.s[src, VY, q, jq], v2 - self.s[src, VZ, q, jq],
+                                   k, kd, L)
             # columns outside the grid are ghosts (zeros): a scalar mask, no branch
             a *= self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
             f0 += a * dx
             f1 += a * dy
             f2 += a * dz
-        # symplectic Euler, or explicit (eq. 7: x advances with the old v); w = 0 holds
-        n0, n1, n2 = v0 + h * w * f0, v1 + h * w * f1, v2 + h * w * f2
-        y0 = x0 + h * ti.select(explicit, v0, n0)
-        y1 = x1 + h * ti.select(explicit, v1, n1)
-        y2 = x2 + h * ti.select(explicit, v2, n2)
+        # w = 0 (pinned, held, padding) holds a lane still
+        y0, n0 = euler_update(x0, v0, f0, w, h, explicit)
+        y1, n1 = euler_update(x1, v1, f1, w, h, explicit)
+        y2, n2 = euler_update(x2, v2, f2, w, h, explicit)
         if ti.static(self.features.ground or self.features.spheres):
             y0, y1, y2, n0, n1, n2 = self.collide_lanes(y0, y1, y2, n0, n1, n2, w > 0, mu)
         out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
@@ -194,41 +190,13 @@ class Lanes:
 
     @ti.func
     def collide_lanes(self, x0, x1, x2, v0, v1, v2, moving, mu):
-        """Ground and sphere projection with friction: collide_particle, lane by lane."""
+        """Ground and sphere projection with friction (Physics.collide_particle's), lane by lane."""
         md = self.model
         if ti.static(self.features.ground):
-            gy = md.ground_y[None]
-            hit = moving & (x1 < gy)
-            x1 = ti.select(hit, gy, x1)
-            into = hit & (v1 < 0)
-            vn = -v1
-            st = ti.sqrt(v0 * v0 + v2 * v2)
-            fr = ti.select(into & (st > EPS), ti.min(1.0, mu * vn / ti.max(st, EPS)), 0.0)
-            v1 = ti.select(into, 0.0, v1)
-            v0 -= fr * v0
-            v2 -= fr * v2
+            x1, v0, v1, v2 = ground_contact(x1, v0, v1, v2, moving, md.ground_y[None], mu)
         for i in ti.static(range(self.features.spheres)):
-            ctr, rad = md.sphere_c[i], md.sphere_r[i]
-            dx, dy, dz = x0 - ctr[0], x1 - ctr[1], x2 - ctr[2]
-            l = ti.sqrt(dx * dx + dy * dy + dz * dz)
-            hit = moving & (l < rad)
-            far = l > EPS
-            inv = 1.0 / ti.max(l, EPS)
-            nx = ti.select(far, dx * inv, 0.0)
-            ny = ti.select(far, dy * inv, 1.0)
-            nz = ti.select(far, dz * inv, 0.0)
-            x0 = ti.select(hit, ctr[0] + rad * nx, x0)
-            x1 = ti.select(hit, ctr[1] + rad * ny, x1)
-            x2 = ti.select(hit, ctr[2] + rad * nz, x2)
-            # contact_velocity: remove the inward part, Coulomb friction on the rest
-            vn = v0 * nx + v1 * ny + v2 * nz
-            into = hit & (vn < 0)
-            u0, u1, u2 = v0 - vn * nx, v1 - vn * ny, v2 - vn * nz
-            st = ti.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-            fr = ti.select(st > EPS, ti.min(1.0, -mu * vn / ti.max(st, EPS)), 0.0)
-            v0 = ti.select(into, u0 - fr * u0, v0)
-            v1 = ti.select(into, u1 - fr * u1, v1)
-            v2 = ti.select(into, u2 - fr * u2, v2)
+            x0, x1, x2, v0, v1, v2 = sphere_contact(x0, x1, x2, v0, v1, v2, moving,
+                                                    md.sphere_c[i], md.sphere_r[i], mu)
         return x0, x1, x2, v0, v1, v2
 
 

@@ -19,15 +19,15 @@ from ..model import Family
 
 @ti.data_oriented
 class XPBD:
-    def __init__(self, physics):
+    def __init__(self, physics, g):
         self.physics = physics
         m = self.model = physics.model
         self.state, self.params, self.hand = physics.state, physics.params, physics.hand
-        self.lam = ti.field(m.real, max(1, m.spring_capacity))   # lambda (N s^2)
-        self.x0 = ti.Vector.field(3, m.real, m.capacity)         # x at the step's start
+        self.lam = g.field(m.real, max(1, m.spring_capacity))   # lambda (N s^2)
+        self.x0 = g.vector(3, m.real, m.capacity)         # x at the step's start
         # the constraints' corrections, kept apart: v = v_predicted + dx / h instead of
         # (x - x0) / h, which in float32 loses the motion to round-off at small steps
-        self.dx = ti.Vector.field(3, m.real, m.capacity)
+        self.dx = g.vector(3, m.real, m.capacity)
 
     @ti.kernel
     def predict(self):

@@ -6,5 +6,5 @@ from .split import VertexSplit
 MODELS = {VertexSplit.name: VertexSplit}
 
 
-def make(name, model, state, params, hand):
-    return MODELS[name](model, state, params, hand)
+def make(name, model, state, params, hand, g):
+    return MODELS[name](model, state, params, hand, g)

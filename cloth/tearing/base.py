@@ -28,12 +28,12 @@ class Change:
 class TearModel:
     name = "?"
 
-    def __init__(self, model, state, params, hand):
+    def __init__(self, model, state, params, hand, g):
         self.model, self.state, self.params, self.hand = model, state, params, hand
         self.candidate_capacity = CANDIDATE_CAPACITY
-        self.cand = ti.field(ti.i32, self.candidate_capacity)
-        self.cand_strain = ti.field(model.real, self.candidate_capacity)
-        self.n_cand = ti.field(ti.i32, ())
+        self.cand = g.field(ti.i32, self.candidate_capacity)
+        self.cand_strain = g.field(model.real, self.candidate_capacity)
+        self.n_cand = g.field(ti.i32, ())
         self.breaks = 0             # springs broken so far
         self.on_change = None       # the simulation's notify_model_changed, for edits made by hand
 
@@ -61,6 +61,10 @@ class TearModel:
     @ti.kernel
     def find(self) -> ti.i32:
         return self.find_pass()
+
+    def reset(self):
+        """After the model's reset (the topology as built): forget every tear."""
+        self.breaks = 0
 
     def apply(self, n_candidates):
         """Edit the model for up to n candidates; returns a Change or None."""

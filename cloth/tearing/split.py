@@ -28,13 +28,20 @@ from .base import Change, TearModel
 class VertexSplit(TearModel):
     name = "split"
 
-    def __init__(self, model, state, params, hand):
-        super().__init__(model, state, params, hand)
-        c = model
+    def __init__(self, model, state, params, hand, g):
+        super().__init__(model, state, params, hand, g)
+        self.capacity, self.spring_capacity = model.capacity, model.spring_capacity
+        self.full_warned = False
+        self.held = set()
+        self.splits = []            # (parent, copy) of the current apply
+
+    def reset(self):
+        """Numpy mirrors of the topology as built (after the model's reset)."""
+        super().reset()
+        c, state = self.model, self.state
         top = c.top
         P, S = len(top.rest), len(top.springs)
         self.count, self.springs = P, S
-        self.capacity, self.spring_capacity = c.capacity, c.spring_capacity
         self.ends = np.zeros((self.spring_capacity, 2), np.int32)
         self.ends[:S] = top.springs
         self.family = np.zeros(self.spring_capacity, np.int32)
@@ -51,11 +58,9 @@ class VertexSplit(TearModel):
         self.adj = c.adj.to_numpy()
         self.vt = c.vt.to_numpy()
         self.color = c.base_color.to_numpy()
-        self.full_warned = False
-        self.held = set()
         self.stuck, self.substep = {}, 0
         self.reserve = min(8, max(1, (self.capacity - P) // 4))
-        self.splits = []            # (parent, copy) of the current apply
+        self.splits = []
         # Taichi compiles a copy kernel per field on its first to_numpy/from_numpy: do those
         # now, with the unchanged state, not in the frame of the first tear (a ~0.25 s stall)
         self.cand.to_numpy()
