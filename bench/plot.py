@@ -5,10 +5,16 @@ import math
 
 from PIL import Image, ImageDraw
 
-COLOURS = {"explicit_euler": (214, 96, 77), "explicit_euler+provot": (244, 165, 130),
-           "symplectic_euler": (33, 102, 172), "symplectic_euler+provot": (103, 169, 207),
-           "implicit_euler": (27, 120, 55), "implicit_euler+provot": (127, 191, 123),
-           "xpbd": (118, 42, 131), "xpbd+provot": (194, 165, 207)}
+from cloth import solvers
+
+
+def lighter(rgb, t=0.45):
+    return tuple(round(c + (255 - c) * t) for c in rgb)
+
+
+# the registry's colour a solver, lighter with Provot's limit
+COLOURS = {**{s.name: s.colour for s in solvers.SOLVERS.values()},
+           **{s.name + "+provot": lighter(s.colour) for s in solvers.SOLVERS.values()}}
 W, H, M = 440, 360, 58
 
 

@@ -89,20 +89,25 @@ def run(sc, integrator, k, provot, real=ti.f32, frames=30, timed=True, times=TIM
 
 def reference(sc, provot, log, k_min=1):
     """(snapshots, k_ref, self-check change, kinetic energy at the end) of the float64
-    reference of the same model (with or without Provot's limit)."""
+    reference of the same model (with or without Provot's limit): symplectic Euler at k, 2k
+    and 4k substeps, Richardson-extrapolated (2 x(h/2) - x(h) cancels its first-order error),
+    so that a second-order solver (BDF2) is measured against something more accurate than
+    itself. The self-check is the change between the extrapolations from (k, 2k) and (2k, 4k)."""
     if sc.name == "spring":
         w = math.sqrt(40.0 / 0.1)          # the exact motion's kinetic energy at 0.5 s
         ke = 0.5 * 0.1 * (0.1 * w * math.sin(w * 0.5)) ** 2
         return {t: exact_spring(t) for t in TIMES}, None, 0.0, ke
     h = stability.max_stable_dt(grid.grid(sc), dataclasses.replace(sc, integrator="symplectic_euler"))
     k = max(k_min, math.ceil(32 * FRAME / h))
-    a = run(sc, "symplectic_euler", k, provot, ti.f64, timed=False)
-    b = run(sc, "symplectic_euler", 2 * k, provot, ti.f64, timed=False)
-    change = max(rms(a["snaps"][t], b["snaps"][t]) / sc.size for t in TIMES)
-    log(f"  reference{' (Provot)' if provot else ''}: float64 symplectic Euler, "
-        f"h = 1/{120 * k} s ({h * 120 * k:.0f}x below the limit {h:.3g} s); "
-        f"at twice its step it moves by {change:.2e} of the size")
-    return b["snaps"], 2 * k, change, b["kinetic_energy"]
+    a, b, c = (run(sc, "symplectic_euler", f * k, provot, ti.f64, timed=False) for f in (1, 2, 4))
+    coarse = {t: 2 * b["snaps"][t] - a["snaps"][t] for t in TIMES}
+    fine = {t: 2 * c["snaps"][t] - b["snaps"][t] for t in TIMES}
+    change = max(rms(coarse[t], fine[t]) / sc.size for t in TIMES)
+    log(f"  reference{' (Provot)' if provot else ''}: float64 symplectic Euler at "
+        f"h = 1/{60 * k}, 1/{120 * k}, 1/{240 * k} s ({h * 240 * k:.0f}x below the limit "
+        f"{h:.3g} s), extrapolated; the extrapolation moves by {change:.2e} of the size "
+        f"from the coarser pair to the finer")
+    return fine, 4 * k, change, 2 * c["kinetic_energy"] - b["kinetic_energy"]
 
 
 def rms(a, b):
@@ -145,7 +150,7 @@ def study(quick=False, log=print):
                             and r["integrator"].endswith("+provot") == provot), default=None)
             refs[key]["self_check_passed"] = bool(smallest is None or change < 0.1 * smallest)
         order(rows, sc.name, refs)
-    out = {"rows": rows, "reference": refs}
+    out = {"rows": rows, "reference": refs, "float64_orders": float64_orders(log)}
     if not quick:
         out["drape"] = drape_study(log)
     out["features"] = features(log)
@@ -230,6 +235,28 @@ def hanging(n):
     return dataclasses.replace(base, name=f"hanging{n}", n=n).validate()
 
 
+def float64_orders(log, ks=(8, 32, 128)):
+    """Each solver's observed order on hanging 12 (no Provot) in float64: float32 round-off
+    puts a floor under the error near h = 1/7680 s, which hides a second-order solver's order
+    in the float32 sweep."""
+    from cloth import solvers
+    sc = hanging(12)
+    ref, _, _, _ = reference(sc, False, lambda s: None, k_min=16 * max(ks))
+    out = {}
+    for name in solvers.NAMES:
+        errs = []
+        for k in ks:
+            r = run(sc, name, k, False, real=ti.f64, timed=False)
+            errs.append(None if r is None else
+                        max(rms(r["snaps"][t], ref[t]) for t in TIMES) / sc.size)
+        if all(e for e in errs):
+            slope = float(np.polyfit(np.log([FRAME / k for k in ks]), np.log(errs), 1)[0])
+            out[name] = {"substeps": list(ks), "errors": errs, "order": slope}
+            log(f"  float64 order of {name} on hanging12 (h = 1/{60 * ks[0]} to 1/{60 * ks[-1]} s): "
+                f"{slope:.2f} (errors {', '.join(f'{e:.1e}' for e in errs)})")
+    return out
+
+
 def order(rows, name, refs):
     """Observed order: slope of log error over log dt on the three smallest stable steps."""
     for integ in sorted({r["integrator"] for r in rows if r["scene"] == name}):
@@ -262,6 +289,8 @@ def bench_study(quick=False, json_path=None, plot_path=None, out=sys.stdout):
     for lim in res.get("stability", []):
         print(f"stability limit of {lim['scene']} ({lim['integrator']}): predicted "
               f"{lim['predicted_dt']:.4g} s, measured {lim['measured_dt']:.4g} s", file=out)
+    for name, o in res.get("float64_orders", {}).items():
+        print(f"hanging12 in float64: observed order of {name} {o['order']:.2f}", file=out)
     for name, ref in res["reference"].items():
         orders = ", ".join(f"{k} {v:.2f}" for k, v in ref.get("observed_order", {}).items())
         check = "passed" if ref.get("self_check_passed", True) else "FAILED"

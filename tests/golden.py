@@ -2,7 +2,8 @@
 dozen frames without the timing keys, plus a torn `tear` run. A refactoring that keeps the
 physics keeps these rows bit for bit; a change of the physics re-records them on purpose:
 
-    python tests/golden.py          (writes tests/data/golden.json)
+    python tests/golden.py          re-record every run (tests/data/golden.json)
+    python tests/golden.py --new    record only the runs the file lacks (a new solver, say)
 """
 import dataclasses
 import json
@@ -57,16 +58,19 @@ def run(sc, frames):
     return rows
 
 
-def record():
+def record(only_new=False):
     sys.path.insert(0, os.path.dirname(HERE))
     import cloth  # noqa: F401
     from cloth.runtime import init
     init("cpu")
-    data = {name: run(sc, frames) for name, sc, frames in cases()}
+    data = json.load(open(PATH)) if only_new and os.path.exists(PATH) else {}
+    for name, sc, frames in cases():
+        if name not in data:
+            data[name] = run(sc, frames)
     with open(PATH, "w") as f:
         json.dump(data, f, indent=0)
     print(f"wrote {PATH}: {len(data)} runs")
 
 
 if __name__ == "__main__":
-    record()
+    record(only_new="--new" in sys.argv)

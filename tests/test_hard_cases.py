@@ -1,12 +1,14 @@
 """Hard cases: each ends finite and physically sane, or with the clear instability report
-(Unstable, exit code 1 on the command line), never with silent NaN."""
+(Unstable, exit code 1 on the command line), never with silent NaN; and which of the two is
+decided before the run: past the predicted stability limit the report, below it (or with an
+A-stable solver) a sane end."""
 import dataclasses
 
 import numpy as np
 import pytest
 
 import scenes
-from cloth import Box, Cloth, Drag, Unstable
+from cloth import Box, Cloth, Drag, Unstable, grid, stability
 from cloth.scene import INTEGRATORS
 from cloth.grid import chain
 from cloth.script import DragScript
@@ -35,6 +37,12 @@ def outcome(c, frames, script=None, check=None):
     return "sane"
 
 
+def expected(sc, top=None):
+    """'unstable' where dt exceeds the solver's predicted limit, else 'sane'."""
+    limit = stability.max_stable_dt(grid.grid(sc) if top is None else top, sc)
+    return "unstable" if sc.dt > limit else "sane"
+
+
 def hard_scene(name):
     sc = scenes.load(name)
     if sc.n > 24:
@@ -47,7 +55,7 @@ def test_springs_100_times_stiffer(name):
     sc = hard_scene(name)
     stiff = dataclasses.replace(sc, ks=100 * sc.ks, ks_shear=100 * sc.ks_shear, ks_bend=100 * sc.ks_bend)
     c = Cloth(stiff)
-    assert outcome(c, 40, DragScript(c, stiff.drags)) in ("sane", "unstable")
+    assert outcome(c, 40, DragScript(c, stiff.drags)) == expected(stiff) == "unstable"
 
 
 @pytest.mark.parametrize("integrator", INTEGRATORS)
@@ -55,7 +63,8 @@ def test_springs_100_times_stiffer(name):
 def test_one_step_per_frame(name, integrator):
     sc = dataclasses.replace(hard_scene(name), integrator=integrator, dt=1 / 60, substeps=1)
     c = Cloth(sc)
-    assert outcome(c, 60, DragScript(c, sc.drags)) in ("sane", "unstable")
+    # explicit and symplectic Euler blow up (reported); implicit Euler, BDF2 and XPBD hold
+    assert outcome(c, 60, DragScript(c, sc.drags)) == expected(sc)
 
 
 def thrown(**kw):
@@ -107,8 +116,8 @@ def test_zero_length_and_nearly_degenerate_springs():
     top = chain(4, 1e-9, 0.01)                     # rest lengths of a nanometre
     top.rest[2] = top.rest[1]                      # and two particles on the same spot
     c = Cloth(sc, topology=top)
-    # k = ks / L is enormous for these: reported as unstable (not a silent NaN), or sane
-    assert outcome(c, 30) in ("sane", "unstable")
+    # k = ks / L is enormous for these: reported as unstable, never a silent NaN
+    assert outcome(c, 30) == expected(sc, top) == "unstable"
 
 
 def test_a_crumpled_cloth_with_coincident_particles_stays_finite():
@@ -124,4 +133,5 @@ def test_a_crumpled_cloth_with_coincident_particles_stays_finite():
 def test_extremely_light_and_heavy_cloth(mass):
     sc = small(scenes.load("hanging"), n=12, mass=mass)
     c = Cloth(sc)
-    assert outcome(c, 30) in ("sane", "unstable")
+    # a 1 mg cloth at the scene's step is past its limit (reported), a 1000 t one is fine
+    assert outcome(c, 30) == expected(sc) == ("unstable" if mass < 1 else "sane")

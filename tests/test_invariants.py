@@ -69,19 +69,6 @@ def test_every_scene_stays_finite_and_plays_its_script(name):
     assert st["penetration"] <= 1e-6
 
 
-def test_simulation_is_deterministic():
-    sc = scenes.load("tear")
-    runs = []
-    for _ in range(2):
-        c = Cloth(sc)
-        script = DragScript(c, sc.drags)
-        for _ in range(30):
-            script.before_frame()
-            c.step()
-        runs.append(c.positions().copy())
-    assert np.array_equal(runs[0], runs[1])
-
-
 def test_grabbed_particle_follows_target_and_keeps_release_velocity():
     sc = small(scenes.load("hanging"), n=12)
     c = Cloth(sc)

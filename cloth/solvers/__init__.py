@@ -46,6 +46,8 @@ SOLVERS = {s.name: s for s in (
     SolverInfo("implicit_euler", "implicit Euler", (27, 120, 55), "implicit_euler",
                "ImplicitEuler", False, True, False, 1,
                "Baraff-Witkin (seed eq. 10), conjugate gradient; any step, damps the motion"),
+    SolverInfo("bdf2", "BDF2", (230, 159, 0), "bdf2", "BDF2", False, True, False, 2,
+               "second-order backward differences (Choi and Ko 2002): implicit, little damping"),
     SolverInfo("xpbd", "XPBD", (118, 42, 131), "xpbd", "XPBD", False, True, True, 1,
                "springs as compliant constraints (Macklin et al. 2016), coloured Gauss-Seidel"),
 )}

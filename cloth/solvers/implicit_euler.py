@@ -23,6 +23,8 @@ BLOCK = 256        # particles per partial sum: reductions in a fixed order, so 
 
 @ti.data_oriented
 class ImplicitEuler:
+    IMPLICIT_DRAG = False      # drag's velocity Jacobian in the matrix (BDF2: for its order)
+
     def __init__(self, physics, g):
         self.physics = physics
         self.model, self.state, self.params, self.hand = (physics.model, physics.state,
@@ -58,9 +60,28 @@ class ImplicitEuler:
         if l > 1e-12:
             u = x12 / l
             g = ti.max(0.0, 1.0 - L / l)       # clamped geometric stiffness (see above)
-        h = self.params.dt[None]
+        h = self.step_scale()
         k1, k2 = k * (1.0 - g), k * g
         return q, u, h * self.params.kd[None] + h * h * k1, h * h * k2, k1, k2
+
+    @ti.func
+    def drag_block(self, p, d):
+        """-a dF_drag/dv d: drag's Jacobian (seed eq. 3), m dc (|v| d + (v . d) v / |v|) for
+        the quadratic model, m dc d for the linear one, times the step scale a."""
+        v = self.state.v[p]
+        s = self.model.m[p] * self.params.drag[None] * self.step_scale()
+        out = s * d
+        if ti.static(self.physics.features.quadratic_drag):
+            speed = v.norm()
+            out = s * speed * d
+            if speed > 1e-12:
+                out += s * v.dot(d) / speed * v
+        return out
+
+    @ti.func
+    def step_scale(self):
+        """The a of the matrix M - a dF/dv - a^2 dF/dx: the step h for backward Euler."""
+        return self.params.dt[None]
 
     # ---- kernels, one per stage of the solve
     @ti.kernel
@@ -134,6 +155,8 @@ class ImplicitEuler:
                         q, u, c1, c2, k1, k2 = self.spring_terms(p, e)
                         dd = dp - self.d[q]
                         out += c1 * u.dot(dd) * u + c2 * dd
+                    if ti.static(self.IMPLICIT_DRAG and self.physics.features.drag):
+                        out += self.drag_block(p, dp)
                 self.q[p] = out
                 acc += self.d[p].dot(out)
             self.partial[b] = acc
@@ -180,7 +203,7 @@ class ImplicitEuler:
         return self.physics.after_integration(False, sweeps, tear)
 
     def solve(self, tol, max_iter):
-        """One backward Euler step; CG stops when the preconditioned residual has fallen by
+        """One implicit step; CG stops when the preconditioned residual has fallen by
         `tol` (relative, r.z / r0.z0 < tol^2) or after max_iter iterations."""
         rz = rz0 = self.prepare()
         k = 0
