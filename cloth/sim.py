@@ -230,6 +230,28 @@ class Cloth:
     def pick(self, origin, direction):
         return self.views.pick(origin, direction)
 
+    def cut(self, origin, direction, radius):
+        """The cut tool: break, through the tear model, every structural and shear spring whose
+        midpoint lies within `radius` (m) of where the ray first hits the cloth. Returns the
+        number of springs broken (0 on a miss, or where the cloth cannot tear)."""
+        if self.tearing is None:
+            return 0
+        p = self.pick(origin, direction)
+        if p is None:
+            return 0
+        d = np.asarray(direction, float) / np.linalg.norm(direction)
+        x = self.positions().astype(np.float64)
+        hit = np.asarray(origin, float) + ((x[p] - origin) @ d) * d
+        a, b, _, fam, alive = self.springs()
+        mid = 0.5 * (x[a] + x[b])
+        near = np.nonzero(alive & (fam != 2) & (np.linalg.norm(mid - hit, axis=1) <= radius))[0]
+        order = near[np.argsort(np.linalg.norm(mid[near] - hit, axis=1), kind="stable")]
+        change = self.tearing.cut_springs(order)
+        if change is None:
+            return 0
+        self.notify_model_changed(change)
+        return change.breaks
+
     # ---------------------------------------------------------------- views and stats
     def path(self):
         """Which substep code runs (see solvers/euler.py); the other solvers: 'step by step'."""
@@ -292,6 +314,8 @@ class Cloth:
         return {
             "frame": self.frame,
             "t": self.time,
+            "dt": sc.dt,
+            "substeps": sc.substeps,
             "particles": int(len(x)),
             "springs": int(alive.sum()),
             "torn": self.tearing.breaks if self.tearing is not None else 0,

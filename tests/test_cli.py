@@ -112,3 +112,14 @@ def test_set_overrides_reach_the_simulation(run_main, tmp_path):
     rows = [json.loads(x) for x in stats.read_text().splitlines()]
     assert rows[0]["particles"] == 100
     assert rows[-1]["t"] == pytest.approx(2 / 60)      # substeps=8 derives dt = 1/480
+    assert rows[-1]["substeps"] == 8 and rows[-1]["dt"] == pytest.approx(1 / 480)
+
+
+def test_a_substeps_override_changes_the_motion(run_main, tmp_path):
+    # two substeps a frame put hanging's symplectic Euler past its limit (1/1250 s): reported
+    out = tmp_path / "a.gif"
+    base = ["--headless", "--scene", "hanging", "--frames", "20", "--out", str(out),
+            "--width", "64", "--height", "48"]
+    assert run_main(*base).returncode == 0
+    r = run_main(*base, "--set", "substeps=2")
+    assert r.returncode == 1 and "unstable" in r.stderr and "substeps=2" in r.stderr

@@ -54,7 +54,8 @@ def test_prediction_matches_bisection_on_a_small_cloth():
     s0 = dataclasses.replace(sc, strain_limit=0.0)
     pred = stability.max_stable_dt(grid.grid(s0), s0)
     meas = stability.measured_limit(sc, "symplectic_euler", t_end=0.15)
-    assert pred == pytest.approx(meas, rel=0.1)
+    # bisection to 0.5 %; the study finds 0.05-0.5 % on the shipped scenes
+    assert pred == pytest.approx(meas, rel=0.01)
 
 
 def test_explicit_euler_limit_is_damping_over_omega_squared():

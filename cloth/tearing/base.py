@@ -69,3 +69,7 @@ class TearModel:
     def apply(self, n_candidates):
         """Edit the model for up to n candidates; returns a Change or None."""
         raise NotImplementedError
+
+    def cut_springs(self, springs):
+        """Break these springs whatever their strain (the app's cut tool); a Change or None."""
+        raise NotImplementedError

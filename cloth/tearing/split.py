@@ -115,6 +115,24 @@ class VertexSplit(TearModel):
 
     RETRY = 40
 
+    def cut_springs(self, springs):
+        """Break the given in-plane springs now (the cut tool), through the same vertex split."""
+        x, v = self.state.x.to_numpy(), self.state.v.to_numpy()
+        self.held = set(self.hand.ids)
+        self.splits = []
+        breaks = 0
+        for s in springs:
+            s = int(s)
+            if s < self.springs and self.alive[s] and self.family[s] != Family.BEND and self.room():
+                if self.break_spring(s, x, v):
+                    breaks += 1
+                    self.breaks += 1
+        if not breaks:
+            return None
+        self.write_fields()
+        self.model.intact[None] = 0
+        return Change(splits=self.splits, breaks=breaks)
+
     def room(self):
         """Slots are kept in reserve so that a split can always finish its bow-ties."""
         return self.count + self.reserve < self.capacity
