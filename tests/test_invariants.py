@@ -121,3 +121,26 @@ def test_cloths_free_their_fields_so_a_process_can_make_many():
         gc.collect()
         counts.append(prog.get_snode_tree_size())
     assert counts[-1] == counts[0]
+
+
+@pytest.mark.parametrize("name", scenes.ORDER)
+def test_every_scene_still_shows_cloth_after_30_seconds(name):
+    # nothing falls into the void: a floor, pins or both keep the cloth in the picture
+    from ui import render
+    sc = scenes.load(name)
+    n = 16 if name == "drape" else 12
+    sc = small(sc, n=n, mass=float(n * n) if name == "drape" else sc.mass * (n / sc.n) ** 2,
+               size=(n - 1) / n if name == "drape" else sc.size,
+               kd=1e4 / n if name == "drape" else sc.kd, jitter=0.0)
+    c = Cloth(sc)
+    script = DragScript(c, sc.drags)
+    while c.time < 30.0:
+        script.before_frame()
+        c.step()
+    fr = render.Frame(c)
+    fr.update()
+    img = render.SoftwareRenderer(fr, 320, 240).render(render.make_camera(sc))
+    # cloth colours (checker green or pink), not background, ground or collider grey/violet
+    rgb = img.astype(int)
+    cloth = ((rgb[..., 1] - rgb[..., 2] > 40) | (rgb[..., 0] - rgb[..., 1] > 60))
+    assert cloth.sum() > 200, f"{name}: no cloth in the picture after 30 s"

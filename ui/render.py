@@ -9,6 +9,7 @@ import numpy as np
 import taichi as ti
 
 from . import geometry
+from . import ggui_fix  # noqa: F401  (ti.ui.Window without lavapipe's per-frame shader leak)
 
 # Taichi 1.7.4's SceneV2 hands the renderer raw pointers into numpy arrays it creates per
 # call (vertex buffer, indices) and drops them before the frame is drawn: on CPU backends the
