@@ -15,7 +15,11 @@ so it reuses implicit Euler's matrix-free CG (same spring Jacobians, filter and 
 One difference: the matrix keeps the clamped geometric stiffness (positive definite), but the
 force's linearisation on the right (dF/dx y) uses the exact one, g = 1 - L / l even for a
 compressed spring. With the clamped one there too, the force at n+1 would be off by
-O(h) wherever a spring is compressed, and the scheme first order on a cloth.
+O(h) wherever a spring is compressed, and the scheme first order on a cloth. At steps too
+long to resolve a compressed spring (a^2 |k g| / m > 1) its exact transverse term is faded
+towards the clamp, k g / (1 + a^2 |k g| / m), while the stiffness along the spring stays k:
+without that, one step a frame (h = 1/60) makes the matrix and
+the right side disagree enough to blow up, while at resolved steps the change is O(h^4).
 It keeps the previous step (x_{n-1}, v_{n-1}) as state: registered with the State, so a split
 particle inherits its parent's history. The first step after a start, a reset or a change of
 dt has no history and is a backward Euler step. Drag's velocity Jacobian is in the matrix
@@ -115,6 +119,9 @@ class BDF2(ImplicitEuler):
                         break
                     q, u, c1, c2, k1, k2 = self.spring_terms(p, e)
                     j1, j2 = self.exact_stiffness(p, q, e)
+                    if j2 < 0.0:        # compressed: the transverse term fades once a^2 |k g| / m > 1
+                        j2f = j2 / (1.0 + a * a * ti.abs(j2) / m.m[p])
+                        j1, j2 = j1 + j2 - j2f, j2f             # along u it stays k
                     dy = yp - self.displacement(q, h, a, bdf)
                     r -= a * (j1 * u.dot(dy) * u + j2 * dy)
                     dg += c1 * u * u + c2
