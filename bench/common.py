@@ -4,6 +4,7 @@ shared machine hits them all alike)."""
 import os
 import platform
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -60,3 +61,20 @@ def interleaved(cloths, rounds):
             ti.sync()
             times[k].append(1e3 * (time.perf_counter() - t0))
     return {k: statistics.median(v) for k, v in times.items()}
+
+
+def run_tool(main, *args):
+    """Run a `python -m bench.NAME` tool on the CPU the way main.py runs a mode: an unstable
+    simulation is one line and exit code 1, Ctrl-C exit code 130, never a traceback."""
+    from cloth import Unstable
+    from cloth.runtime import init
+    try:
+        init("cpu")
+        code = main(*args)
+    except Unstable as e:
+        print(f"{sys.argv[0]}: {e}", file=sys.stderr)
+        code = 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        code = 130
+    sys.exit(code or 0)

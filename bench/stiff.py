@@ -13,7 +13,6 @@ import taichi as ti
 
 import scenes
 from cloth import Cloth, stability
-from cloth.runtime import init
 
 
 def main():
@@ -47,5 +46,5 @@ def main():
 
 
 if __name__ == "__main__":
-    init("cpu")
-    main()
+    from .common import run_tool
+    run_tool(main)

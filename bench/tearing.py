@@ -9,7 +9,6 @@ import taichi as ti
 
 import scenes
 from cloth import Cloth
-from cloth.runtime import init
 from cloth.script import DragScript
 
 from .common import time_frames
@@ -49,5 +48,5 @@ def main(frames=40, rounds=3):
 
 
 if __name__ == "__main__":
-    init("cpu")
-    main()
+    from .common import run_tool
+    run_tool(main)
