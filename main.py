@@ -2,6 +2,7 @@
 
     python main.py                                  the app (GGUI window), scene "tear"
     python main.py --list-scenes
+    python main.py --list-params [--scene NAME]
     python main.py --headless --scene NAME --frames N --out FILE.mp4|.gif
     python main.py --bench --scene NAME [--frames N] [--json FILE]
 
@@ -28,6 +29,8 @@ def parse(argv):
     p = Parser(description="Tearcloth: tearable cloth simulation on Taichi")
     p.add_argument("--scene", default="tear", help="scene name (see --list-scenes)")
     p.add_argument("--list-scenes", action="store_true", help="one line a scene")
+    p.add_argument("--list-params", action="store_true",
+                   help="every --set key: unit, range, the scene's value (--scene NAME) and meaning")
     p.add_argument("--headless", action="store_true", help="record to --out without a window")
     p.add_argument("--frames", type=int, help="frames to record or time")
     p.add_argument("--out", help="video file (.mp4 or .gif) for --headless")
@@ -42,7 +45,9 @@ def parse(argv):
                    help="with --bench --scene drape: also time Taichi's own cloth example")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene parameter (repeatable)")
-    p.add_argument("--stats", help="write one JSON object a frame to this file")
+    p.add_argument("--stats", help="write one row a frame to this file: JSON lines, or CSV for a .csv name")
+    p.add_argument("--export", metavar="DIR",
+                   help="with --headless: the cloth mesh each frame as PLY files and one animated USD")
     p.add_argument("--arch", default="auto", help="cpu, gpu, cuda or vulkan (default: best)")
     p.add_argument("--renderer", default="auto", help="ggui, software or auto")
     p.add_argument("--fps", type=int, help="video frames a second (default: the scene's)")
@@ -63,7 +68,7 @@ def parse(argv):
         fail(f"--frames {a.frames}: expected a whole number from 1 to 1000000")
     if a.fps is not None and not 1 <= a.fps <= 240:
         fail(f"--fps {a.fps}: expected 1 to 240")
-    window = not (a.headless or a.bench or a.list_scenes)
+    window = not (a.headless or a.bench or a.list_scenes or a.list_params)
     a.width = a.width or (1024 if window else 640)
     a.height = a.height or (768 if window else 480)
     for name in ("width", "height"):
@@ -78,6 +83,10 @@ def parse(argv):
         fail("--bench --scaling runs its own cloths: leave out --scene")
     if a.replay and not a.headless:
         fail("--replay plays a recording into a video: add --headless --out FILE")
+    if a.export and not a.headless:
+        fail("--export writes the meshes of a recording: use it with --headless --out FILE")
+    if a.export and os.path.exists(a.export) and not os.path.isdir(a.export):
+        fail(f"--export {a.export}: exists and is not a folder")
     if a.record_input and (a.headless or a.bench):
         fail("--record-input records the app's input: use it without --headless or --bench")
     if a.record_input and not os.path.isdir(os.path.dirname(os.path.abspath(a.record_input))):
@@ -104,14 +113,33 @@ def load_scene(a):
     try:
         sc = scenes.load(a.scene)
         a.effective_sets = list(a.set) + ([f"fps={a.fps}"] if a.fps else [])
-        return sc.with_overrides(a.effective_sets) if a.effective_sets else sc
+        if not a.effective_sets:
+            return sc
+        sc = sc.with_overrides(a.effective_sets)
+        from cloth import stability
+        changed = [p.split("=", 1)[0].strip() for p in a.effective_sets]
+        sc, said = stability.fit_substeps(sc, changed)
+        if said:
+            print(said, file=sys.stderr)
+            a.effective_sets.append(f"substeps={sc.substeps}")   # the app's resets and replays keep it
+        return sc
     except SceneError as e:
         fail(str(e))
 
 
 def main(argv=None):
+    """Every mode that runs one simulation reports an instability the same way: one line, exit
+    code 1, no traceback (the headless recorder also keeps the video up to it)."""
     a = parse(sys.argv[1:] if argv is None else argv)
-    import cloth  # noqa: F401  (quiet taichi start-up)
+    import cloth  # (quiet taichi start-up)
+    try:
+        return dispatch(a, argv)
+    except cloth.Unstable as e:
+        print(f"main.py: {e}", file=sys.stderr)
+        return 1
+
+
+def dispatch(a, argv):
     if a.list_scenes:
         import scenes
         for sc in scenes.all_scenes():
@@ -122,6 +150,11 @@ def main(argv=None):
         replay = read_replay(a.replay)
         a.scene, a.set = replay[0].get("scene", a.scene), list(replay[0].get("sets", [])) + a.set
     sc = load_scene(a)
+    if a.list_params:
+        from cloth.scene import param_table
+        print(f"--set KEY=VALUE for scene {sc.name} (another: --list-params --scene NAME)")
+        print("\n".join(param_table(sc)))
+        return 0
     if not (a.headless or a.bench) and sys.platform.startswith("linux") and not (
             os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         fail("no display to open a window on: record with --headless --out FILE.mp4 "
@@ -171,18 +204,24 @@ def run_headless(a, sc, replay=None):
     said = []
 
     def make_view(cloth):
-        """A Frame and renderer for this cloth (again after a replayed reset or scene switch);
-        the log names the renderer once."""
+        """A Frame and renderer for this cloth (again after a replayed reset or scene switch,
+        in the same GGUI window); the log names the renderer once."""
         fr = render.Frame(cloth)
         try:
             r = render.make_renderer(fr, a.width, a.height, a.renderer,
-                                     log=open(os.devnull, "w") if said else sys.stderr)
+                                     log=open(os.devnull, "w") if said else sys.stderr,
+                                     previous=said[-1] if said else None)
         except render.RendererUnavailable as e:
             fail(str(e))
-        said.append(r.name)
+        said.append(r)
         return fr, r
+    export = None
+    if a.export:
+        from ui.export import MeshExporter
+        os.makedirs(a.export, exist_ok=True)
+        export = MeshExporter(a.export, a.fps or sc.fps)
     return record.record(driver, make_view, render.make_camera(sc), frames, a.out,
-                         a.fps or sc.fps, a.stats)
+                         a.fps or sc.fps, a.stats, export=export)
 
 
 def read_replay(path):

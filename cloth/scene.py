@@ -150,6 +150,7 @@ class Param:
     choices: tuple = ()
     help: str = ""
     lo_open: bool = False       # lo itself not allowed
+    unit: str = ""              # SI unit of the value ("" for counts, ratios and names)
 
     def describe(self) -> str:
         if self.choices:
@@ -198,19 +199,19 @@ def parse_wind(text, current):
 
 PARAMS = {
     "n": Param(int, 2, 2048, help="particles along each side"),
-    "size": Param(float, 0, 100, lo_open=True, help="side length (m)"),
-    "mass": Param(float, 0, 1e9, lo_open=True, help="total mass (kg)"),
-    "ks": Param(float, 0, 1e12, help="structural stiffness on strain (N); k = ks/L"),
-    "ks_shear": Param(float, 0, 1e12, help="shear stiffness on strain (N)"),
-    "ks_bend": Param(float, 0, 1e12, help="bend stiffness on strain (N); 0 drops bend springs"),
-    "kd": Param(float, 0, 1e9, help="spring damper (N s/m)"),
-    "drag": Param(float, 0, 1e4, help="air drag per unit mass"),
+    "size": Param(float, 0, 100, lo_open=True, help="side length (m)", unit="m"),
+    "mass": Param(float, 0, 1e9, lo_open=True, help="total mass (kg)", unit="kg"),
+    "ks": Param(float, 0, 1e12, help="structural stiffness on strain (N); k = ks/L", unit="N"),
+    "ks_shear": Param(float, 0, 1e12, help="shear stiffness on strain (N)", unit="N"),
+    "ks_bend": Param(float, 0, 1e12, help="bend stiffness on strain (N); 0 drops bend springs", unit="N"),
+    "kd": Param(float, 0, 1e9, help="spring damper (N s/m)", unit="N s/m"),
+    "drag": Param(float, 0, 1e4, help="air drag per unit mass", unit="1/s or 1/m"),
     "drag_model": Param(str, choices=DRAG_MODELS, help="quadratic (seed eq. 3) or linear"),
-    "gravity": Param(float, -1e4, 1e4, help="gravity (m/s^2) along -y"),
-    "wind": Param(float, -1e4, 1e4, help="wind speed or x,y,z (m/s)"),
-    "wind_coeff": Param(float, 0, 1e6, help="wind constant wc (kg/(m^2 s))"),
+    "gravity": Param(float, -1e4, 1e4, help="gravity (m/s^2) along -y", unit="m/s^2"),
+    "wind": Param(float, -1e4, 1e4, help="wind speed or x,y,z (m/s)", unit="m/s"),
+    "wind_coeff": Param(float, 0, 1e6, help="wind constant wc (kg/(m^2 s))", unit="kg/(m^2 s)"),
     "integrator": Param(str, choices=INTEGRATORS, help="time integrator"),
-    "dt": Param(float, 0, 1, lo_open=True, help="substep length (s)"),
+    "dt": Param(float, 0, 1, lo_open=True, help="substep length (s)", unit="s"),
     "substeps": Param(int, 1, 100000, help="substeps per frame"),
     "strain_limit": Param(float, 0, 10, help="Provot's limit on stretch, 0.1 = 10 %; 0 = off"),
     "strain_iters": Param(int, 0, 1000, help="strain-limiting sweeps per substep"),
@@ -218,12 +219,34 @@ PARAMS = {
     "tear_max_per_step": Param(int, 1, 100000, help="spring breaks a substep at most"),
     "tear_capacity": Param(float, 0, 10, help="spare particles for tearing, fraction of n^2"),
     "tear_model": Param(str, choices=TEAR_MODELS, help="split: vertex splitting (Souza et al. 2014)"),
-    "tear_force": Param(float, 0, 1e12, help="xpbd: constraint force (N) that breaks a spring; 0 = off"),
+    "tear_force": Param(float, 0, 1e12, unit="N",
+                        help="xpbd: constraint force (N) that breaks a spring; 0 = off"),
     "cg_tol": Param(float, 0, 1, lo_open=True, help="implicit_euler: relative CG tolerance"),
     "cg_iters": Param(int, 1, 100000, help="implicit_euler: CG iterations a step at most"),
     "xpbd_iters": Param(int, 1, 10000, help="xpbd: constraint sweeps a substep"),
     "friction": Param(float, 0, 10, help="Coulomb friction against colliders"),
-    "thickness": Param(float, 0, 1, help="collision margin (m)"),
-    "jitter": Param(float, 0, 100, help="random offset of the cloth at start (m)"),
-    "fps": Param(int, 1, 1000, help="frames per simulated second"),
+    "thickness": Param(float, 0, 1, help="collision margin (m)", unit="m"),
+    "jitter": Param(float, 0, 100, help="random offset of the cloth at start (m)", unit="m"),
+    "fps": Param(int, 1, 1000, help="frames per simulated second", unit="1/s"),
 }
+
+
+def param_table(scene: Scene) -> list[str]:
+    """--list-params: each --set key with its unit, accepted range, meaning and the scene's value."""
+    def shown(v):
+        if isinstance(v, float):
+            return f"{v:.6g}"
+        if isinstance(v, tuple):
+            return ",".join(f"{c:.6g}" for c in v)
+        return str(v)
+    rows = [("key", "unit", "range", "value", "meaning")]
+    for key, spec in PARAMS.items():
+        rng = "|".join(spec.choices) if spec.choices else \
+            f"{'(' if spec.lo_open else '['}{spec.lo:g}, {spec.hi:g}]"
+        unit = spec.unit
+        if key == "drag":               # its unit follows the drag law
+            unit = "1/s" if scene.drag_model == "linear" else "1/m"
+        rows.append((key, unit or "-", rng, shown(getattr(scene, key)), spec.help))
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    return [f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:<{widths[2]}}  "
+            f"{r[3]:<{widths[3]}}  {r[4]}" for r in rows]

@@ -91,6 +91,26 @@ def stable_substeps(scene, margin=0.8):
     return max(1, math.ceil(scene.frame_time / (margin * h)))
 
 
+RESIZING = ("n", "size", "mass", "ks", "ks_shear", "ks_bend", "kd")   # keys that move the limit
+
+
+def fit_substeps(scene, changed, margin=0.8):
+    """After --set changed the grid, the mass or a stiffness (`changed`: the keys set) and not
+    dt or substeps, raise (never lower) the substeps so dt sits at `margin` of the predicted
+    limit. Returns (scene, one line saying so, or None)."""
+    if not set(changed) & set(RESIZING) or set(changed) & {"dt", "substeps"}:
+        return scene, None
+    h = max_stable_dt(grid.grid(scene), scene)
+    if not math.isfinite(h) or scene.dt <= margin * h:
+        return scene, None
+    k = math.ceil(scene.frame_time / (margin * h))
+    if k <= scene.substeps:
+        return scene, None
+    out = dataclasses.replace(scene, substeps=k, dt=scene.frame_time / k).validate()
+    return out, (f"substeps raised from {scene.substeps} to {k} (dt={out.dt:.3g} s, {margin:g} of "
+                 f"the predicted limit {h:.3g} s of {scene.integrator}); set dt or substeps to fix the step")
+
+
 def advice(top, scene):
     """A one-line warning when dt exceeds the predicted limit, else None."""
     h = max_stable_dt(top, scene)

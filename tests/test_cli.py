@@ -35,6 +35,8 @@ BAD = [
     (["--headless", "--out", "x.mp4", "--replay", "/no/such/input.jsonl"], "cannot read"),
     (["--headless", "--out", "x.mp4", "--replay", "README.md"], "not an input recording"),
     (["--headless", "--out", "x.mp4", "--record-input", "in.jsonl"], "--record-input"),
+    (["--export", "meshes"], "--export"),
+    (["--headless", "--out", "x.mp4", "--export", "README.md"], "not a folder"),
 ]
 
 
@@ -60,6 +62,40 @@ def test_list_scenes(run_main):
     names = [line.split()[0] for line in r.stdout.splitlines()]
     assert names == ["tear", "hanging", "drape", "flag"]
     assert all(len(line.split(None, 1)) == 2 for line in r.stdout.splitlines())
+
+
+def test_list_params_gives_unit_range_value_and_meaning(run_main):
+    from cloth.scene import PARAMS
+    r = run_main("--list-params", "--scene", "drape")
+    assert r.returncode == 0
+    rows = {line.split()[0]: line.split() for line in r.stdout.splitlines()[2:]}
+    assert set(rows) == set(PARAMS)
+    assert rows["ks"][1:4] == ["N", "[0,", "1e+12]"] and rows["ks"][4] == "30000"
+    assert rows["drag"][1] == "1/s"                   # drape's drag is linear
+    assert rows["n"][1] == "-" and rows["n"][4] == "128" and "particles" in " ".join(rows["n"])
+
+
+def test_a_benchmark_that_blows_up_is_one_line_and_exit_1(run_main):
+    r = run_main("--bench", "--scene", "hanging", "--set", "dt=0.05", "--set", "substeps=1",
+                 "--frames", "10")
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("main.py")]
+    assert len(lines) == 1 and "unstable" in lines[0] and "at frame" in lines[0]
+
+
+def test_a_tool_that_blows_up_is_one_line_and_exit_1(capsys, monkeypatch):
+    from bench.common import run_tool
+    from cloth import Unstable, runtime
+    import scenes
+    monkeypatch.setattr(runtime, "init", lambda *a, **k: "x64")     # Taichi runs already
+
+    def boom():
+        raise Unstable(3, 7, scenes.load("hanging"))
+    with pytest.raises(SystemExit) as e:
+        run_tool(boom)
+    assert e.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unstable" in err[0] and "at frame 3" in err[0]
 
 
 def test_instability_exits_1_names_the_frame_and_keeps_the_video(run_main, tmp_path):

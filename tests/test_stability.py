@@ -73,3 +73,28 @@ def test_explicit_euler_limit_is_damping_over_omega_squared():
         return energy_of_spring(s, k, m) > e0
     assert not energy_grows(0.95 * h)
     assert energy_grows(1.05 * h)
+
+
+@pytest.mark.parametrize("name", scenes.ORDER)
+def test_a_finer_or_stiffer_cloth_gets_the_substeps_it_needs(name):
+    """--set n=... or a 100 times stiffer ks without dt or substeps raises the substeps to 0.8 of
+    the predicted limit and the cloth runs; it never lowers them, and a step the user fixed stays."""
+    from cloth import Cloth
+    from cloth.script import DragScript
+    sc = scenes.load(name)
+    n = 40 if name != "drape" else 64
+    pairs = [f"n={n}", f"mass={sc.mass * (n / sc.n) ** 2}", f"ks={100 * sc.ks}"]
+    raised, said = stability.fit_substeps(sc.with_overrides(pairs), ["n", "mass", "ks"])
+    assert said and f"to {raised.substeps}" in said and raised.substeps > sc.substeps
+    assert raised.dt * raised.substeps == pytest.approx(sc.frame_time)
+    assert raised.dt <= 0.8 * stability.max_stable_dt(grid.grid(raised), raised) * 1.0001
+    c = Cloth(raised)
+    script = DragScript(c, raised.drags)
+    for _ in range(5):
+        script.before_frame()
+        c.step()                              # would raise Unstable without the raise
+    assert np.isfinite(c.positions()).all()
+    fixed = sc.with_overrides(pairs + ["substeps=4"])
+    assert stability.fit_substeps(fixed, ["n", "mass", "ks", "substeps"]) == (fixed, None)
+    coarse = sc.with_overrides(["n=8", f"mass={sc.mass * (8 / sc.n) ** 2}"])
+    assert stability.fit_substeps(coarse, ["n", "mass"]) == (coarse, None)     # never lowered

@@ -236,8 +236,12 @@ def _to_rgb8(img):
     return np.ascontiguousarray((rgb * 255 + 0.5).astype(np.uint8))
 
 
-def make_renderer(frame, width, height, choice="auto", log=sys.stderr):
-    """GGUI offscreen where Vulkan works, else the software rasterizer; says which one ran."""
+def make_renderer(frame, width, height, choice="auto", log=sys.stderr, previous=None):
+    """GGUI offscreen where Vulkan works, else the software rasterizer; says which one ran.
+    A `previous` GGUI renderer (a replay that reset or switched scene) lends its window: a
+    second offscreen GGUI window in one process crashes taichi 1.7.4."""
+    if isinstance(previous, GGUIRenderer):
+        return GGUIRenderer(frame, width, height, window=previous.window)
     if choice in ("auto", "ggui"):
         try:
             r = GGUIRenderer(frame, width, height)
