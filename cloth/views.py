@@ -55,6 +55,17 @@ class Views:
                     e = ti.max(e, ti.cast(d / self.model.real(o[3]) - 1.0, ti.f32))
         return e
 
+    def origins(self):
+        """For each live particle, the particle of the topology as built that it descends from
+        (itself, or a split copy's first parent), -1 where no triangle holds it. Tearing moves
+        a triangle's corner to a copy but never renumbers or reorders triangles, so corner k of
+        triangle t always descends from top.triangles[t, k]."""
+        live, T = self.model.live_particles[None], self.model.triangle_count
+        out = np.full(live, -1, np.int32)
+        if T:
+            out[self.model.tri.to_numpy()[: 3 * T]] = self.model.top.triangles.ravel()
+        return out
+
     @ti.kernel
     def pick_triangle(self, o: ti.types.vector(3, ti.f32), d: ti.types.vector(3, ti.f32)) -> ti.i64:
         """Nearest triangle hit by the ray o + t d (Moeller-Trumbore), as a key

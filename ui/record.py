@@ -1,6 +1,5 @@
 """Headless recording: simulate, render and write frame by frame to MP4 or GIF with imageio.
 Ctrl-C or an instability closes the file properly, so every frame written stays playable."""
-import json
 import sys
 import time
 
@@ -8,6 +7,8 @@ import imageio.v2 as imageio
 
 from cloth.script import DragScript
 from cloth.sim import Unstable
+
+from .stats import open_stats
 
 EXIT_OK, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 1, 130
 
@@ -74,12 +75,13 @@ class ReplayDriver:
         self.session.step()
 
 
-def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys.stderr):
+def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys.stderr,
+           export=None):
     """Write exactly `frames` frames (fewer only when interrupted or unstable); returns the
     contract's exit code. make_view(cloth) -> (Frame, renderer), called again when a replay
-    resets the cloth or switches scene."""
+    resets the cloth or switches scene; `export` (a MeshExporter) gets each frame's mesh."""
     from .camera import Orbit
-    stats = open(stats_path, "w") if stats_path else None
+    stats = open_stats(stats_path)
     writer = open_writer(out, fps)
     progress = Progress(frames, log)
     written, code = 0, EXIT_OK
@@ -99,12 +101,13 @@ def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys
             image = renderer.render(camera)
             t2 = time.perf_counter()
             writer.append_data(image)
+            if export:
+                export.write(cloth, written)
             written += 1
             if stats:
                 row = cloth.stats()
                 row.update(sim_ms=1e3 * (t1 - t0), render_ms=1e3 * (t2 - t1))
-                stats.write(json.dumps(row) + "\n")
-                stats.flush()
+                stats.write(row)
             progress(written)
     except Unstable as e:
         print(f"\n{e}; the video keeps the {written} frames before it", file=log)
@@ -116,6 +119,8 @@ def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys
         writer.close()
         if stats:
             stats.close()
+        if export:
+            export.close()
     if code == EXIT_OK:
         print(f"wrote {written} frames to {out}", file=log)
     return code
