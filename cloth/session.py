@@ -1,4 +1,4 @@
-"""A run driven by input events (grab, drag, release, parameter changes, reset, scene, camera),
+"""A run driven by input events (grab, drag, release, cut, parameter changes, reset, scene, camera),
 each applied before a given simulated frame. The app records what it applies; a replay applies
 the same events at the same frames, and since the step is deterministic, gives the same motion.
 
@@ -12,7 +12,7 @@ from .scene import SceneError
 from .sim import Cloth
 
 FORMAT = 1
-TYPES = ("grab", "drag", "release", "set", "reset", "scene", "camera")
+TYPES = ("grab", "drag", "release", "cut", "set", "reset", "scene", "camera")
 
 
 class Session:
@@ -42,6 +42,8 @@ class Session:
             c.drag_to(data["target"])
         elif kind == "release":
             c.release(velocity=data.get("velocity"))
+        elif kind == "cut":
+            return c.cut(data["origin"], data["direction"], data["radius"])
         elif kind == "set":
             values = {k: tuple(v) if isinstance(v, list) else v for k, v in data["values"].items()}
             c.set_params(dataclasses.replace(c.params, **values).validate())

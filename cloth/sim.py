@@ -312,6 +312,7 @@ class Cloth:
         elastic = 0.5 * np.sum(np.where(alive, ks * (length - L) ** 2, 0.0))
         finite = bool(np.isfinite(x).all() and np.isfinite(v).all())
         return {
+            "scene": sc.name,
             "frame": self.frame,
             "t": self.time,
             "dt": sc.dt,

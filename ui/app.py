@@ -1,6 +1,5 @@
 """The interactive window (GGUI). Everything the user does goes through a Session as an input
 event, so that --record-input can save it and --headless --replay can play it back."""
-import json
 import math
 import os
 import sys
@@ -17,15 +16,18 @@ from cloth.sim import Unstable
 from . import camera as cam_mod
 from . import record, render
 
-KEYS = [("LMB", "grab and pull"), ("RMB", "orbit"), ("shift+RMB / MMB", "pan"),
-        ("+ / -", "zoom"), ("space", "pause"), ("n", "one frame"), ("r", "reset"),
-        ("1-9", "scene"), ("s", "strain colours"), ("w", "wireframe"), ("h", "hide panel"),
-        ("v", "record video"), ("Esc", "quit")]
+KEYS = [("LMB", "grab and pull"), ("ctrl+LMB", "cut"), ("RMB", "orbit"),
+        ("shift+RMB / MMB", "pan"), ("up / down", "zoom"), ("space", "pause"), ("n", "one frame"),
+        ("r", "reset"), ("Tab / shift+Tab", "next / previous scene"), ("s", "strain colours"),
+        ("w", "wireframe"), ("h", "hide panel"), ("v", "record video"), ("Esc", "quit")]
+# GGUI 1.7.4 reports letters, space, Tab, Return, BackSpace, Escape, the arrows and the
+# modifiers, but no digits, '+', '-', '=' or F-keys: scenes switch with Tab and the panel.
 # (key, lowest, highest) of the panel's sliders; the scene's own value widens the range
 SLIDERS = [("ks", 0.0, 200.0), ("ks_shear", 0.0, 50.0), ("ks_bend", 0.0, 5.0),
            ("kd", 0.0, 0.2), ("drag", 0.0, 2.0), ("strain_limit", 0.0, 0.5),
            ("tear_strain", 0.0, 1.0), ("wind_coeff", 0.0, 5.0)]
 GRAB_RADIUS = 1.5           # grid spacings around the picked particle held by the hand
+CUT_RADIUS = 0.75           # grid spacings around the cursor's hit whose springs the cut tool breaks
 
 
 class App:
@@ -39,11 +41,12 @@ class App:
                              f"without a display use --headless --out FILE.mp4") from None
         self.session = Session(scene, seed=args.seed, sets=sets, record=bool(args.record_input),
                                loader=scenes.load)
-        self.stats = open(args.stats, "w") if args.stats else None
+        self.stats = record.open_stats(args.stats)
         self.paused, self.strain, self.wire, self.panel = False, False, False, True
         self.fps, self.sim_ms, self.render_ms = 0.0, 0.0, 0.0
         self.video, self.video_path = None, None
         self.last_stats = None
+        self.unstable = None            # the instability report, shown in the window
         self.view_for(self.session.cloth)
 
     @property
@@ -60,6 +63,9 @@ class App:
         self.orbit = cam_mod.Orbit(*sc.camera)
         self.grab = None
         self.mouse_prev = None
+        self.cutting = False
+        if self.unstable:                   # reset after a blow-up runs again
+            self.unstable, self.paused = None, False
 
     # ---------------------------------------------------------------- input
     def aspect(self):
@@ -90,8 +96,15 @@ class App:
                 self.orbit.zoom(0.9)
             elif k in ("-", ti.ui.DOWN):
                 self.orbit.zoom(1.1)
+            elif k == ti.ui.TAB:
+                self.switch_scene(-1 if w.is_pressed(ti.ui.SHIFT) else 1)
             elif isinstance(k, str) and k.isdigit() and 1 <= int(k) <= len(scenes.ORDER):
-                s.apply("scene", name=scenes.ORDER[int(k) - 1])
+                s.apply("scene", name=scenes.ORDER[int(k) - 1])   # where a GGUI reports digits
+
+    def switch_scene(self, step):
+        order = scenes.ORDER
+        here = order.index(self.cloth.scene.name) if self.cloth.scene.name in order else -1
+        self.session.apply("scene", name=order[(here + step) % len(order)])
 
     def handle_mouse(self):
         w, s, c = self.window, self.session, self.cloth
@@ -104,6 +117,17 @@ class App:
                 self.orbit.pan(d[0], d[1])
             else:
                 self.orbit.rotate(d[0], d[1])
+        if w.is_pressed(ti.ui.LMB) and w.is_pressed(ti.ui.CTRL) and self.grab is None:
+            if d.any() or not self.cutting:        # on the press, then along the cursor's path
+                steps = 1 if not self.cutting else max(1, int(np.abs(d).max() / 0.004))
+                self.cutting = True
+                for t in np.arange(1, steps + 1) / steps:
+                    origin, direction = cam_mod.cursor_ray(self.camera, self.aspect(), prev + t * d)
+                    s.apply("cut", origin=[float(v) for v in origin],
+                            direction=[float(v) for v in direction],
+                            radius=CUT_RADIUS * c.scene.spacing)
+            return
+        self.cutting = False
         if w.is_pressed(ti.ui.LMB):
             origin, direction = cam_mod.cursor_ray(self.camera, self.aspect(), cur)
             if self.grab is None:
@@ -127,12 +151,22 @@ class App:
 
     # ---------------------------------------------------------------- panel
     def draw_panel(self):
-        if not self.panel:
-            return
         gui = self.window.get_gui()
         sc = self.cloth.params
+        if self.unstable:                    # the report, where the user looks, reset one key away
+            with gui.sub_window("Unstable", 0.3, 0.02, 0.68, 0.16):
+                for part in wrap(self.unstable, 90):
+                    gui.text(part)
+                gui.text("paused: press r to reset (or change the step in the panel)")
+                if gui.button("reset"):
+                    self.session.apply("reset")
+        if not self.panel:
+            return
         with gui.sub_window("Tearcloth", 0.005, 0.01, 0.27, 0.74):
-            gui.text(f"scene {sc.name}: {sc.n}x{sc.n}")
+            gui.text(f"scene {sc.name}: {sc.n}x{sc.n}   (Tab: next)")
+            for name in scenes.ORDER:
+                if gui.button(("* " if name == sc.name else "  ") + "scene " + name) and name != sc.name:
+                    self.session.apply("scene", name=name)
             gui.text(f"{self.fps:5.1f} FPS  sim {self.sim_ms:5.1f} ms  render {self.render_ms:5.1f} ms")
             changes = {}
             for name in solvers.NAMES:
@@ -141,7 +175,7 @@ class App:
                     changes["integrator"] = name
             for key, lo, hi in SLIDERS:
                 val = float(getattr(sc, key))
-                new = gui.slider_float(key, val, lo, max(hi, val))
+                new = gui.slider_float(slider_label(key, sc), val, lo, max(hi, val))
                 if new != val:
                     changes[key] = new
             if sc.integrator == "implicit_euler":
@@ -219,6 +253,7 @@ class App:
                         stepped = True
                     except Unstable as e:
                         print(f"{e}; press r to reset", file=sys.stderr)
+                        self.unstable = str(e)
                         self.paused = True
                 t1 = time.perf_counter()
                 self.frame.update(self.strain)
@@ -236,8 +271,7 @@ class App:
                 last = t2
                 if self.stats and stepped:
                     row = dict(self.last_stats, sim_ms=self.sim_ms, render_ms=self.render_ms)
-                    self.stats.write(json.dumps(row) + "\n")
-                    self.stats.flush()
+                    self.stats.write(row)
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr)
             return 130
@@ -255,6 +289,20 @@ class App:
             self.session.save(self.args.record_input)
             print(f"wrote {self.args.record_input} ({self.session.tick} frames, "
                   f"{len(self.session.events)} events)", file=sys.stderr)
+
+
+def slider_label(key, sc):
+    """A slider's name with its unit from the parameter table (the label ImGui shows)."""
+    from cloth.scene import PARAMS
+    unit = PARAMS[key].unit
+    if key == "drag":
+        unit = "1/s" if sc.drag_model == "linear" else "1/m"
+    return f"{key} ({unit})" if unit else key
+
+
+def wrap(text, width):
+    import textwrap
+    return textwrap.wrap(text, width) or [""]
 
 
 def run(scene, args, sets=()):
