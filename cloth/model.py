@@ -38,18 +38,21 @@ class Features:
     spheres: int
     boxes: int
     tearing: bool
+    membrane: bool = False      # spring stiffness on the membrane rule (physics.spring_stiffness)
 
     @classmethod
-    def of(cls, scene, interactive=False):
+    def of(cls, scene, interactive=False, top=None):
         """interactive: the app compiles wind and tearing into every scene, so that their
         sliders act at once; a value of 0 then skips the work at run time."""
+        from .physics import membrane
         from .solvers import tears_on_force
         return cls(wind=interactive or (any(c != 0 for c in scene.wind) and scene.wind_coeff > 0),
                    drag=scene.drag > 0, quadratic_drag=scene.drag_model == "quadratic",
                    strain_limit=scene.strain_limit > 0 and scene.strain_iters > 0,
                    ground=scene.ground is not None, spheres=len(scene.spheres),
                    boxes=len(scene.boxes),
-                   tearing=interactive or scene.tear_strain > 0 or tears_on_force(scene))
+                   tearing=interactive or scene.tear_strain > 0 or tears_on_force(scene),
+                   membrane=top is not None and membrane(scene, top))
 
     @property
     def colliders(self):

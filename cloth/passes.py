@@ -17,7 +17,7 @@ import taichi as ti
 
 from .model import Family
 from .physics import (drag_force, ground_contact, project_box, sphere_contact, spring_force,
-                      strain_correction, wind_force)
+                      push_only, spring_stiffness, strain_correction, wind_force)
 
 SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
 SUBSTEP = ("integrate", "limit_strain", "correct_velocities", "collide", "find_tears")
@@ -71,8 +71,9 @@ class Physics:
             L = self.real(o[3])     # a typed constant: full precision in a float64 cloth
             if 0 <= i + di < n and 0 <= j + dj < n:
                 q = p + di * n + dj
-                k = self.params.k_family[None][fam] / L
-                fp += spring_force(xp, x[q], vp, v[q], k, kd, L)
+                mem = ti.static(self.features.membrane)
+                k = spring_stiffness(self.params.k_family[None][fam], fam, L, mem)
+                fp += spring_force(xp, x[q], vp, v[q], k, kd, L, push_only(fam, mem))
         return fp
 
     @ti.func
@@ -88,8 +89,10 @@ class Physics:
             s = e >> 1
             q = m.spring_b[s] if (e & 1) == 0 else m.spring_a[s]
             L = m.spring_L[s]
-            ks = self.params.k_family[None][m.spring_family[s]] / ti.max(L, 1e-12)
-            fp += spring_force(xp, x[q], vp, v[q], ks, kd, L)
+            fam = m.spring_family[s]
+            mem = ti.static(self.features.membrane)
+            ks = spring_stiffness(self.params.k_family[None][fam], fam, L, mem)
+            fp += spring_force(xp, x[q], vp, v[q], ks, kd, L, push_only(fam, mem))
         return fp
 
     @ti.func

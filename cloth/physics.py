@@ -5,28 +5,77 @@ The force, integration and contact functions take their vectors by components (d
 ...) and branch only through ti.select, so one function serves a single particle (scalar
 components) and the SIMD lanes of solvers/lanes.py (W-wide vector components): the fast path
 and the step-by-step path compute the same physics with the same arithmetic."""
+import numpy as np
 import taichi as ti
 
 EPS = 1e-12
 
 
+def membrane(scene, top):
+    """Is this cloth on the membrane rule? A sheet is (unless its scene says "rope"); a 1-D
+    chain (no triangles) always keeps the rope's rule."""
+    return scene.spring_scaling == "membrane" and len(top.triangles) > 0
+
+
+def stiffness_np(kfam, family, L, membrane):
+    """Each spring's k (N/m) from its family's parameter (numpy; see spring_stiffness)."""
+    kf = np.asarray(kfam, float)[family]
+    L = np.maximum(L, 1e-12)
+    if not membrane:
+        return kf / L
+    return np.where(family == 2, kf / (L * L), kf)
+
+
 @ti.func
-def spring_coefficient(dx, dy, dz, du, dv, dw, k, kd, L):
+def spring_stiffness(kf, fam, L, membrane: ti.template()):
+    """k of a spring of rest length L and family fam from its family's parameter kf.
+    Rope rule: k = ks / L (ks in N on strain: a chain's stretch does not change with n).
+    Membrane rule (a sheet): in-plane k = ks (N/m): a square lattice of equal springs has a
+    2-D stiffness of k whatever its spacing, where k = ks / L made a finer sheet stiffer (more
+    springs share a load); bend k = ks_bend / L^2 (ks_bend in N m), the exponent at which the
+    drape of a sheet hung from two corners converges under refinement (README, Material).
+    kd stays per spring in both: a damper's stress, like a spring's, is then independent of L.
+    On the membrane rule a bend spring only pushes (push_only)."""
+    inv = 1.0 / ti.max(L, 1e-12)
+    k = kf * inv
+    if ti.static(membrane):
+        k = ti.select(fam == 2, kf * inv * inv, kf)
+    return k
+
+
+@ti.func
+def push_only(fam, membrane: ti.template()):
+    """1.0 for a spring that acts only while compressed, else 0.0. On the membrane rule the
+    bend springs: bending shortens their chord, and in-plane tension is the structural and
+    shear springs' job. A bend spring that also pulled (k ~ 1 / L^2) would make a finer sheet
+    stiffer in-plane: the hung sheet's stretch fell from 1.77 mm at n = 32 to 1.65 at 64 and
+    1.24 at 128 (python -m bench.refinement) before bend springs pushed only."""
+    out = 0.0
+    if ti.static(membrane):
+        out = ti.select(fam == 2, 1.0, 0.0)
+    return out
+
+
+@ti.func
+def spring_coefficient(dx, dy, dz, du, dv, dw, k, kd, L, push):
     """A Hooke spring with damper (Provot 1995; Bartels 2014, the seed's eq. 4) on particle 1,
     as the coefficient a of F1 = a x12 for x12 = (dx, dy, dz), v12 = (du, dv, dw):
     F1 = -(k (|x12| - L) + kd (v12 . u)) u with u = x12 / |x12|. At zero length x12 = 0, so the
-    spring pushes nothing (|x12| is floored at EPS: no NaN)."""
+    spring pushes nothing (|x12| is floored at EPS: no NaN). push = 1: a spring that only
+    pushes (push_only): the spring and its damper act while their force pushes the ends apart
+    (a force that is continuous, so rounding cannot flip it by a jump)."""
     l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
     inv = ti.rsqrt(l2)              # 1 / |x12|: one instruction, also on SIMD lanes
     length = l2 * inv
-    return -(k * (length - L) + kd * (du * dx + dv * dy + dw * dz) * inv) * inv
+    t = k * (length - L) + kd * (du * dx + dv * dy + dw * dz) * inv     # the pull along u
+    return ti.select(push * t > 0.0, 0.0 * t, -t * inv)
 
 
 @ti.func
-def spring_force(x1, x2, v1, v2, k, kd, L):
+def spring_force(x1, x2, v1, v2, k, kd, L, push):
     """Force on particle 1 of a Hooke spring with damper (seed eq. 4), as a vector."""
     x12, v12 = x1 - x2, v1 - v2
-    return spring_coefficient(x12[0], x12[1], x12[2], v12[0], v12[1], v12[2], k, kd, L) * x12
+    return spring_coefficient(x12[0], x12[1], x12[2], v12[0], v12[1], v12[2], k, kd, L, push) * x12
 
 
 @ti.func

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from .solvers import NAMES as INTEGRATORS      # the solver registry: one list of integrators
 
 DRAG_MODELS = ("quadratic", "linear")
+SPRING_SCALINGS = ("membrane", "rope")
 TEAR_MODELS = ("split",)                        # cloth/tearing: the tear models
 
 
@@ -53,9 +54,12 @@ class Scene:
     n: int = 32                 # particles along each side
     size: float = 1.0           # side length (m)
     mass: float = 1.0           # total mass (kg), spread evenly over the particles
-    ks: float = 1e3             # structural stiffness on strain (N): k = ks / L for rest length L
-    ks_shear: float = 1e2       # shear stiffness on strain (N)
-    ks_bend: float = 1e1        # bend stiffness on strain (N); 0 drops the bend springs
+    # Springs (physics.spring_stiffness). membrane, a sheet's rule: in-plane k = ks (N/m), bend
+    # k = ks_bend / L^2 (N m); rope (and any 1-D chain): k = ks / L for every family (N on strain)
+    spring_scaling: str = "membrane"
+    ks: float = 1e3             # structural stiffness: N/m (membrane) or N on strain (rope)
+    ks_shear: float = 1e2       # shear stiffness, as ks
+    ks_bend: float = 1e-1       # bend stiffness: N m (membrane) or N (rope); 0 drops the bend springs
     kd: float = 0.05            # damper of every spring (N s/m), seed eq. 4
     drag: float = 0.1           # air drag per unit mass: linear 1/s, quadratic 1/m
     drag_model: str = "quadratic"
@@ -201,9 +205,12 @@ PARAMS = {
     "n": Param(int, 2, 2048, help="particles along each side"),
     "size": Param(float, 0, 100, lo_open=True, help="side length (m)", unit="m"),
     "mass": Param(float, 0, 1e9, lo_open=True, help="total mass (kg)", unit="kg"),
-    "ks": Param(float, 0, 1e12, help="structural stiffness on strain (N); k = ks/L", unit="N"),
-    "ks_shear": Param(float, 0, 1e12, help="shear stiffness on strain (N)", unit="N"),
-    "ks_bend": Param(float, 0, 1e12, help="bend stiffness on strain (N); 0 drops bend springs", unit="N"),
+    "spring_scaling": Param(str, choices=SPRING_SCALINGS,
+                            help="membrane: k = ks, bend ks_bend/L^2 (a sheet); rope: k = ks/L"),
+    "ks": Param(float, 0, 1e12, help="structural stiffness (k = ks; rope: ks/L)", unit="N/m"),
+    "ks_shear": Param(float, 0, 1e12, help="shear stiffness (as ks)", unit="N/m"),
+    "ks_bend": Param(float, 0, 1e12, unit="N m",
+                     help="bend stiffness (k = ks_bend/L^2; rope: ks_bend/L); 0 drops them"),
     "kd": Param(float, 0, 1e9, help="spring damper (N s/m)", unit="N s/m"),
     "drag": Param(float, 0, 1e4, help="air drag per unit mass", unit="1/s or 1/m"),
     "drag_model": Param(str, choices=DRAG_MODELS, help="quadratic (seed eq. 3) or linear"),
@@ -231,6 +238,15 @@ PARAMS = {
 }
 
 
+def unit_of(key, scene):
+    """A key's unit in this scene: drag's follows the drag law, the stiffnesses the spring rule."""
+    if key == "drag":
+        return "1/s" if scene.drag_model == "linear" else "1/m"
+    if key in ("ks", "ks_shear", "ks_bend") and scene.spring_scaling == "rope":
+        return "N"
+    return PARAMS[key].unit
+
+
 def param_table(scene: Scene) -> list[str]:
     """--list-params: each --set key with its unit, accepted range, meaning and the scene's value."""
     def shown(v):
@@ -243,9 +259,7 @@ def param_table(scene: Scene) -> list[str]:
     for key, spec in PARAMS.items():
         rng = "|".join(spec.choices) if spec.choices else \
             f"{'(' if spec.lo_open else '['}{spec.lo:g}, {spec.hi:g}]"
-        unit = spec.unit
-        if key == "drag":               # its unit follows the drag law
-            unit = "1/s" if scene.drag_model == "linear" else "1/m"
+        unit = unit_of(key, scene)
         rows.append((key, unit or "-", rng, shown(getattr(scene, key)), spec.help))
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
     return [f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:<{widths[2]}}  "

@@ -21,6 +21,7 @@ from .hand import Hand
 from .model import Features, Model
 from .params import LiveParams
 from .passes import SPEED_LIMIT, Physics
+from .physics import stiffness_np
 from .state import State
 from .views import Views
 
@@ -48,7 +49,7 @@ class Cloth:
         self.scene, self.real, self.interactive = scene, real, interactive
         top = topology if topology is not None else grid_mod.grid(scene, np.random.default_rng(seed))
         self.top = top
-        f = self.features = Features.of(scene, interactive)
+        f = self.features = Features.of(scene, interactive, top)
         self.info = solvers.info(scene.integrator)
         lists = (topology is not None or f.tearing or f.strain_limit or self.info.reads_lists)
         g = FieldGroup()            # every field of this cloth in one tree (cloth/fields.py)
@@ -306,10 +307,11 @@ class Cloth:
         v = self.velocities().astype(np.float64)
         m = self.model.m.to_numpy()[: len(x)].astype(np.float64)
         a, b, L, fam, alive = self.springs()
-        ks = np.array([sc.ks, sc.ks_shear, sc.ks_bend])[fam] / np.maximum(L, 1e-12)
+        ks = stiffness_np((sc.ks, sc.ks_shear, sc.ks_bend), fam, L, self.features.membrane)
         length = np.linalg.norm(x[a] - x[b], axis=1)
         strain = np.where(alive, length / np.maximum(L, 1e-12) - 1.0, 0.0)
-        elastic = 0.5 * np.sum(np.where(alive, ks * (length - L) ** 2, 0.0))
+        acts = alive & ~(self.features.membrane & (fam == 2) & (length > L))   # bend springs only push
+        elastic = 0.5 * np.sum(np.where(acts, ks * (length - L) ** 2, 0.0))
         finite = bool(np.isfinite(x).all() and np.isfinite(v).all())
         return {
             "scene": sc.name,

@@ -14,14 +14,15 @@ import math
 import numpy as np
 
 from . import grid, solvers
+from .physics import membrane, stiffness_np
 
 POWER_ITERATION_MAX_PARTICLES = 300_000
 
 
 def spring_constants(top, scene):
-    """k = ks / L for each spring, with its family's stiffness on strain."""
-    ks = np.array([scene.ks, scene.ks_shear, scene.ks_bend])[top.family]
-    return ks / np.maximum(top.rest_length, 1e-12)
+    """Each spring's k (N/m) under the scene's rule (physics.spring_stiffness)."""
+    return stiffness_np((scene.ks, scene.ks_shear, scene.ks_bend), top.family, top.rest_length,
+                        membrane(scene, top))
 
 
 def _matvec(top, coeff, u, y):

@@ -9,7 +9,7 @@ SCENE = Scene(
     name="drape",
     summary="Taichi's own GGUI cloth example, same settings: a 128x128 cloth drops onto a ball",
     n=n, size=(n - 1) / n, mass=float(n * n),       # spacing 1/n, one kilogram a particle
-    ks=3e4, ks_shear=3e4, ks_bend=3e4,              # Y = 3e4 on strain, k = Y / L
+    spring_scaling="rope", ks=3e4, ks_shear=3e4, ks_bend=3e4,   # as the example: Y = 3e4 on strain, k = Y / L
     kd=1e4 / n, drag=1.0, drag_model="linear", gravity=9.8,
     dt=4e-2 / n, substeps=53, strain_limit=0.0,
     origin=(-0.5, 0.6, -0.5), axis_u=(1.0, 0.0, 0.0), axis_v=(0.0, 0.0, 1.0), jitter=0.1,

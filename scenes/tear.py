@@ -6,7 +6,7 @@ SCENE = Scene(
     name="tear",
     summary="a sheet hung by its top edge, ripped by a hand at the bottom middle (drag it yourself)",
     n=32, size=1.0, mass=0.4,
-    ks=30.0, ks_shear=6.0, ks_bend=0.5, kd=0.01, drag=0.1,
+    ks=930.0, ks_shear=131.5, ks_bend=0.0323, kd=0.01, drag=0.1,   # the rope rule's 30, 6, 0.5 at n = 32
     dt=1 / 60 / 40, substeps=40, strain_limit=0.1, strain_iters=4, tear_strain=0.3, tear_max_per_step=4,
     origin=(-0.5, 1.6, 0.0), axis_u=(1.0, 0.0, 0.0), axis_v=(0.0, -1.0, 0.0),
     pinned_edges=("v0",), ground=0.0,

@@ -76,18 +76,27 @@ def test_spring_force_is_hooke_plus_damper_and_safe_at_zero_length():
     import taichi as ti
     from cloth.physics import spring_force
 
-    out = ti.Vector.field(3, ti.f64, 2)
+    out = ti.Vector.field(3, ti.f64, 5)
     v3 = ti.types.vector(3, ti.f64)
 
     @ti.kernel
     def probe():
         # x12 = (2, 0, 0), L = 1.5, k = 10, kd = 3, v1 - v2 = (1, 4, 0): F = -(10*0.5 + 3*1) u
-        out[0] = spring_force(v3(2, 0, 0), v3(0, 0, 0), v3(1, 4, 0), v3(0, 0, 0), 10.0, 3.0, 1.5)
-        out[1] = spring_force(v3(1, 1, 1), v3(1, 1, 1), v3(1, 0, 0), v3(0, 0, 0), 10.0, 3.0, 0.0)
+        out[0] = spring_force(v3(2, 0, 0), v3(0, 0, 0), v3(1, 4, 0), v3(0, 0, 0), 10.0, 3.0, 1.5, 0.0)
+        out[1] = spring_force(v3(1, 1, 1), v3(1, 1, 1), v3(1, 0, 0), v3(0, 0, 0), 10.0, 3.0, 0.0, 0.0)
+        # a spring that only pushes (a membrane's bend spring): nothing while it pulls,
+        # Hooke plus damper while it pushes: x12 = (1, 0, 0), L = 1.5: F = -(10 (-0.5) + 3) u
+        out[2] = spring_force(v3(2, 0, 0), v3(0, 0, 0), v3(1, 4, 0), v3(0, 0, 0), 10.0, 3.0, 1.5, 1.0)
+        out[3] = spring_force(v3(1, 0, 0), v3(0, 0, 0), v3(1, 4, 0), v3(0, 0, 0), 10.0, 3.0, 1.5, 1.0)
+        # compressed but opening faster than the spring pushes: 10 (-0.5) + 3 * 6 > 0, nothing
+        out[4] = spring_force(v3(1, 0, 0), v3(0, 0, 0), v3(6, 0, 0), v3(0, 0, 0), 10.0, 3.0, 1.5, 1.0)
 
     probe()
     assert np.allclose(out[0].to_numpy(), [-8.0, 0.0, 0.0])
     assert np.array_equal(out[1].to_numpy(), [0.0, 0.0, 0.0])
+    assert np.array_equal(out[2].to_numpy(), [0.0, 0.0, 0.0])
+    assert np.allclose(out[3].to_numpy(), [2.0, 0.0, 0.0])
+    assert np.array_equal(out[4].to_numpy(), [0.0, 0.0, 0.0])
 
 
 def test_pins_stay_exactly_in_place():

@@ -30,6 +30,7 @@ frequencies a little (its amplification factor stays below 1).
 import taichi as ti
 
 from .implicit_euler import ImplicitEuler
+from ..physics import push_only, spring_stiffness
 
 
 @ti.data_oriented
@@ -84,11 +85,13 @@ class BDF2(ImplicitEuler):
         x = ti.static(self.state.x)
         s = e >> 1
         L = m.spring_L[s]
-        k = self.params.k_family[None][m.spring_family[s]] / ti.max(L, 1e-12)
+        k = spring_stiffness(self.params.k_family[None][m.spring_family[s]], m.spring_family[s], L,
+                             self.physics.features.membrane)
         l = (x[p] - x[q]).norm()
         g = l * 0.0
         if l > 1e-12:
             g = 1.0 - L / l
+        k *= 1.0 - push_only(m.spring_family[s], self.physics.features.membrane) * ti.select(l > L, 1.0, 0.0)
         return k * (1.0 - g), k * g
 
     @ti.kernel

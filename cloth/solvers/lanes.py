@@ -19,8 +19,8 @@ State's ordinary fields; a frame gathers it in and scatters it back (two light p
 import numpy as np
 import taichi as ti
 
-from ..physics import (drag_coefficient, euler_update, ground_contact, spring_coefficient,
-                       sphere_contact)
+from ..physics import (drag_coefficient, euler_update, ground_contact, sphere_contact,
+                       push_only, spring_coefficient, spring_stiffness)
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
 X, Y, Z, VX, VY, VZ = range(6)
@@ -166,13 +166,13 @@ class Lanes:
             di, dj, fam = ti.static(o[0], o[1], o[2])
             L = self.real(o[3])
             q, jq = gi + di, gj + dj
-            k = prm.k_family[None][fam] / L
+            k = spring_stiffness(prm.k_family[None][fam], fam, L, self.features.membrane)
             dx = x0 - self.s[src, X, q, jq]
             dy = x1 - self.s[src, Y, q, jq]
             dz = x2 - self.s[src, Z, q, jq]
             a = spring_coefficient(dx, dy, dz, v0 - self.s[src, VX, q, jq],
                                    v1 - self.s[src, VY, q, jq], v2 - self.s[src, VZ, q, jq],
-                                   k, kd, L)
+                                   k, kd, L, push_only(fam, self.features.membrane))
             # columns outside the grid are ghosts (zeros): a scalar mask, no branch
             a *= self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
             f0 += a * dx

@@ -15,6 +15,7 @@ force (N), which tearing reads.
 import taichi as ti
 
 from ..model import Family
+from ..physics import push_only, spring_stiffness
 
 
 @ti.data_oriented
@@ -55,9 +56,12 @@ class XPBD:
         a, b = m.spring_a[s], m.spring_b[s]
         wa, wb = self.hand.inv_mass(m.w, a), self.hand.inv_mass(m.w, b)
         L = m.spring_L[s]
-        k = self.params.k_family[None][m.spring_family[s]] / ti.max(L, 1e-12)
+        k = spring_stiffness(self.params.k_family[None][m.spring_family[s]], m.spring_family[s], L,
+                             self.physics.features.membrane)
         x12 = x[a] - x[b]
         l = x12.norm()
+        if push_only(m.spring_family[s], self.physics.features.membrane) > 0 and l > L:
+            k = 0.0 * k                            # a bend spring that only pushes: inactive
         if l > 1e-12 and k > 0 and wa + wb > 0:
             alpha = 1.0 / (k * h * h)               # alpha~ = compliance / h^2
             u = x12 / l

@@ -1,0 +1,31 @@
+"""A material that does not change with the grid (bench/refinement.py): on the membrane rule
+the hung sheet's stretch and a clamped sheet's bent shape converge as n doubles; on the rope
+rule (k = ks / L for every spring) the same sheet stiffens and its stretch halves."""
+import pytest
+
+from bench.refinement import study
+
+
+@pytest.fixture(scope="module")
+def stretch():
+    return study("stretch", (8, 16, 32), seconds=3.0)
+
+
+def test_the_hung_sheet_stretches_the_same_at_every_size(stretch):
+    s = [r["figure_m"] for r in stretch]
+    assert s[0] > 1e-3                                       # it does stretch (about 1.8 mm)
+    assert max(s) / min(s) < 1.1
+    d = [r["diff_to_previous_m"] for r in stretch[1:]]
+    assert d[1] < d[0] < 2e-4                               # differences shrink as n doubles
+
+
+def test_on_the_rope_rule_a_finer_sheet_is_stiffer():
+    s = [r["figure_m"] for r in study("stretch", (8, 16, 32), seconds=3.0, rule="rope")]
+    assert s[1] / s[0] == pytest.approx(0.5, abs=0.05) and s[2] / s[1] == pytest.approx(0.5, abs=0.05)
+
+
+def test_a_clamped_sheet_bends_to_a_shape_that_converges():
+    rows = study("cantilever", (8, 16, 32), seconds=3.0)
+    d = [r["diff_to_previous_m"] for r in rows[1:]]
+    assert d[1] < 0.75 * d[0]
+    assert rows[-1]["figure_m"] > 0.5                       # it did fall and bend
