@@ -5,6 +5,7 @@
     python main.py --list-params [--scene NAME]
     python main.py --headless --scene NAME --frames N --out FILE.mp4|.gif
     python main.py --bench --scene NAME [--frames N] [--json FILE]
+    python main.py --plot STATS.jsonl [STATS2.jsonl ...] --out FIG.png|.svg
 
 Exit codes: 0 done, 1 simulation unstable, 2 bad command line or parameter, 130 interrupted.
 """
@@ -58,7 +59,14 @@ def parse(argv):
                    help="the app: save every input event with its frame, for --replay")
     p.add_argument("--replay", metavar="FILE",
                    help="with --headless: replay an input recording into the video")
+    p.add_argument("--plot", nargs="+", metavar="STATS",
+                   help="a figure from --stats files (JSON lines or CSV) to --out FIG.png|.svg")
     a = p.parse_args(argv)
+    if a.plot is not None:
+        if not a.out:
+            fail("--plot needs --out FIG.png or FIG.svg")
+        if not a.out.lower().endswith((".png", ".svg")):
+            fail(f"--out {a.out}: a figure must end in .png or .svg")
     from cloth.runtime import ARCHES
     if a.arch not in ARCHES:
         fail(f"--arch {a.arch}: expected one of {', '.join(ARCHES[1:])}")
@@ -68,7 +76,8 @@ def parse(argv):
         fail(f"--frames {a.frames}: expected a whole number from 1 to 1000000")
     if a.fps is not None and not 1 <= a.fps <= 240:
         fail(f"--fps {a.fps}: expected 1 to 240")
-    window = not (a.headless or a.bench or a.list_scenes or a.list_params)
+    window = not (a.headless or a.bench or a.list_scenes or a.list_params
+                  or a.plot is not None)
     a.width = a.width or (1024 if window else 640)
     a.height = a.height or (768 if window else 480)
     for name in ("width", "height"):
@@ -140,6 +149,13 @@ def main(argv=None):
 
 
 def dispatch(a, argv):
+    if a.plot is not None:
+        from ui.figures import FigureError, plot_stats
+        try:
+            print(f"wrote {plot_stats(a.plot, a.out)}", file=sys.stderr)
+        except FigureError as e:
+            fail(str(e))
+        return 0
     if a.list_scenes:
         import scenes
         for sc in scenes.all_scenes():
