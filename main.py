@@ -59,6 +59,8 @@ def parse(argv):
                    help="the app: save every input event with its frame, for --replay")
     p.add_argument("--replay", metavar="FILE",
                    help="with --headless: replay an input recording into the video")
+    p.add_argument("--plots", action="store_true",
+                   help="live plots (energy, max strain, torn) drawn into the frames (the app: key p)")
     p.add_argument("--plot", nargs="+", metavar="STATS",
                    help="a figure from --stats files (JSON lines or CSV) to --out FIG.png|.svg")
     a = p.parse_args(argv)
@@ -236,8 +238,12 @@ def run_headless(a, sc, replay=None):
         from ui.export import MeshExporter
         os.makedirs(a.export, exist_ok=True)
         export = MeshExporter(a.export, a.fps or sc.fps)
+    overlay = None
+    if a.plots:
+        from ui.overlay import Overlay
+        overlay = Overlay(plots=True)
     return record.record(driver, make_view, render.make_camera(sc), frames, a.out,
-                         a.fps or sc.fps, a.stats, export=export)
+                         a.fps or sc.fps, a.stats, export=export, overlay=overlay)
 
 
 def read_replay(path):

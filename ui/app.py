@@ -15,11 +15,13 @@ from cloth.sim import Unstable
 
 from . import camera as cam_mod
 from . import record, render
+from .plots import CURVES, LivePlots
 
 KEYS = [("LMB", "grab and pull"), ("ctrl+LMB", "cut"), ("RMB", "orbit"),
         ("shift+RMB / MMB", "pan"), ("up / down", "zoom"), ("space", "pause"), ("n", "one frame"),
         ("r", "reset"), ("Tab / shift+Tab", "next / previous scene"), ("s", "strain colours"),
-        ("w", "wireframe"), ("h", "hide panel"), ("v", "record video"), ("Esc", "quit")]
+        ("w", "wireframe"), ("p", "live plots"), ("h", "hide panel"), ("v", "record video"),
+        ("Esc", "quit")]
 # GGUI 1.7.4 reports letters, space, Tab, Return, BackSpace, Escape, the arrows and the
 # modifiers, but no digits, '+', '-', '=' or F-keys: scenes switch with Tab and the panel.
 # (key, lowest, highest) of the panel's sliders; the scene's own value widens the range
@@ -43,6 +45,7 @@ class App:
                                loader=scenes.load)
         self.stats = record.open_stats(args.stats)
         self.paused, self.strain, self.wire, self.panel = False, False, False, True
+        self.plots = LivePlots() if args.plots else None
         self.fps, self.sim_ms, self.render_ms = 0.0, 0.0, 0.0
         self.video, self.video_path = None, None
         self.last_stats = None
@@ -90,6 +93,8 @@ class App:
                 self.wire = not self.wire
             elif k == "h":
                 self.panel = not self.panel
+            elif k == "p":
+                self.plots = None if self.plots else LivePlots()
             elif k == "v":
                 self.toggle_video()
             elif k in ("=", "+", ti.ui.UP):
@@ -213,6 +218,9 @@ class App:
                 gui.text(f"particles {st['particles']}  springs {st['springs']}  torn {st['torn']}")
                 gui.text(f"max strain {st['max_strain']:.3f}")
                 gui.text(f"energy {st['kinetic_energy'] + st['potential_energy']:.4g} J")
+            if self.plots:
+                gui.text("plots (p): " + ", ".join(f"{name} {word}"
+                                                   for _, name, _, word in CURVES))
             if self.video:
                 gui.text(f"recording {self.video_path}")
             for i in range(0, len(KEYS), 3):
@@ -260,7 +268,11 @@ class App:
                 self.orbit.apply(self.camera)
                 self.renderer.draw(self.camera, wireframe=self.wire)
                 if stepped or self.last_stats is None:
-                    self.last_stats = self.cloth.stats()
+                    self.last_stats = record.stats_row(self.cloth)
+                    if self.plots:
+                        self.plots.add(self.last_stats)
+                if self.plots:
+                    self.plots.draw_canvas(w.get_canvas(), w.get_window_shape()[1])
                 if self.video:
                     self.video.append_data(render._to_rgb8(w.get_image_buffer_as_numpy()))
                 self.draw_panel()

@@ -52,6 +52,14 @@ class ScriptDriver:
     def step(self):
         self.cloth.step()
 
+    def rows(self):
+        return [stats_row(self.cloth)]
+
+
+def stats_row(cloth, **extra):
+    """The cloth's stats row with the integrator it ran (figures colour it from the registry)."""
+    return dict(cloth.stats(), integrator=cloth.params.integrator, **extra)
+
 
 class ReplayDriver:
     """Drives a Session with recorded input events."""
@@ -74,12 +82,17 @@ class ReplayDriver:
     def step(self):
         self.session.step()
 
+    def rows(self):
+        return [stats_row(self.cloth)]
+
 
 def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys.stderr,
-           export=None):
+           export=None, overlay=None):
     """Write exactly `frames` frames (fewer only when interrupted or unstable); returns the
     contract's exit code. make_view(cloth) -> (Frame, renderer), called again when a replay
-    resets the cloth or switches scene; `export` (a MeshExporter) gets each frame's mesh."""
+    resets the cloth or switches scene; `export` (a MeshExporter) gets each frame's mesh;
+    `overlay(image, rows)` draws over each frame (live plots, lesson text, labels) and gets the
+    frame's stats rows (driver.rows(): one, or one a copy with --compare)."""
     from .camera import Orbit
     stats = open_stats(stats_path)
     writer = open_writer(out, fps)
@@ -100,12 +113,14 @@ def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys
             frame.update()
             image = renderer.render(camera)
             t2 = time.perf_counter()
+            rows = driver.rows() if (stats or overlay) else []
+            if overlay:
+                image = overlay(image, rows)
             writer.append_data(image)
             if export:
                 export.write(cloth, written)
             written += 1
-            if stats:
-                row = cloth.stats()
+            for row in rows if stats else ():
                 row.update(sim_ms=1e3 * (t1 - t0), render_ms=1e3 * (t2 - t1))
                 stats.write(row)
             progress(written)

@@ -26,8 +26,9 @@ def _kept(make):
     return wrapper
 
 
-_ggui_scene.get_vbo_field_v2 = _kept(_ggui_scene.get_vbo_field_v2)
-_ggui_scene.get_indices_field_v2 = _kept(_ggui_scene.get_indices_field_v2)
+for _mod in (_ggui_scene, importlib.import_module("taichi.ui.canvas")):   # canvas.lines too
+    _mod.get_vbo_field_v2 = _kept(_mod.get_vbo_field_v2)
+    _mod.get_indices_field_v2 = _kept(_mod.get_indices_field_v2)
 
 
 def _next_ggui_frame():

@@ -1,0 +1,126 @@
+"""Live plots drawn into the picture itself (ImGui panels do not reach headless frames): kinetic,
+potential and total energy, max strain and torn springs over the last few seconds, in three
+small panels in the bottom-right corner.
+
+The curves are computed once, in normalised window coordinates (0-1, y up, as GGUI's canvas
+takes them), and drawn two ways: into a numpy frame with Pillow (headless video, after either
+renderer's readback, so both renderers get the same pixels) and with canvas.lines/triangles in
+the window (GGUI 1.7.4 has no way to draw a numpy image over the 3-D scene)."""
+from collections import deque
+
+import numpy as np
+import taichi as ti
+from PIL import Image, ImageDraw
+
+# (stats key, label, RGB 0-1, the colour in words for the window's legend); total = KE + PE,
+# drawn first and wider, so that PE (often nearly all of it) shows inside it
+CURVES = (("total", "E", (0.10, 0.10, 0.10), "black"),
+          ("potential_energy", "PE", (0.13, 0.40, 0.67), "blue"),
+          ("kinetic_energy", "KE", (0.84, 0.19, 0.15), "red"),
+          ("max_strain", "max strain", (0.90, 0.55, 0.0), "orange"),
+          ("torn", "torn", (0.46, 0.16, 0.51), "purple"))
+WIDE = {"total"}
+PANELS = (("energy (J)", (0, 1, 2)), ("max strain", (3,)), ("torn", (4,)))
+BOX = (0.60, 0.02, 0.39, 0.42)      # x, y (bottom), width, height: normalised, y up
+PANEL_BG = (1.0, 1.0, 1.0)
+FRAME = (0.35, 0.35, 0.35)
+
+
+class LivePlots:
+    def __init__(self, seconds=4.0, box=BOX, capacity=1024):
+        self.seconds, self.box = seconds, box
+        self.rows = deque(maxlen=capacity)
+        self._lines = None          # GGUI fields, made on the first canvas draw
+
+    def clear(self):
+        self.rows.clear()
+
+    def add(self, row):
+        """One stats row (the contract's keys); a row from before the last one (a reset)
+        starts the plot again."""
+        if self.rows and row["t"] < self.rows[-1][0]:
+            self.rows.clear()
+        total = row["kinetic_energy"] + row["potential_energy"]
+        self.rows.append((float(row["t"]), *(float(total if key == "total" else row[key])
+                                             for key, *_ in CURVES)))
+
+    def panels(self):
+        """[(rect, [(points (N, 2), rgb, wide)], [(label, value, rgb)], title)] in normalised coordinates,
+        each panel scaled to its curves' range over the window of time shown."""
+        x0, y0, w, h = self.box
+        ph = h / len(PANELS)
+        data = np.array(self.rows, float).reshape(-1, 1 + len(CURVES))
+        if len(data):
+            data = data[data[:, 0] >= data[-1, 0] - self.seconds]
+        out = []
+        for k, (title, idx) in enumerate(PANELS):
+            top = y0 + h - k * ph
+            rect = (x0, top - ph + 0.006, w, ph - 0.012)
+            curves, labels = [], []
+            if len(data) > 1:
+                t = data[:, 0]
+                ys = data[:, [1 + i for i in idx]]
+                lo, hi = float(np.nanmin(ys)), float(np.nanmax(ys))
+                span = hi - lo if hi > lo else max(abs(hi), 1.0)
+                tx = (t - max(t[0], t[-1] - self.seconds)) / self.seconds   # grows, then scrolls
+                for j, i in enumerate(idx):
+                    u = rect[0] + 0.03 * w + tx * 0.94 * rect[2]
+                    v = rect[1] + 0.12 * rect[3] + (ys[:, j] - lo) / span * 0.68 * rect[3]
+                    curves.append((np.stack([u, v], 1), CURVES[i][2], CURVES[i][0] in WIDE))
+            last = data[-1] if len(data) else None
+            for i in idx:
+                labels.append((CURVES[i][1], None if last is None else float(last[1 + i]),
+                               CURVES[i][2]))
+            out.append((rect, curves, labels, title))
+        return out
+
+    # ------------------------------------------------------------ headless: into the frame
+    def draw_numpy(self, image):
+        """Draw onto an (H, W, 3) uint8 frame (row 0 on top); returns a new array."""
+        H, W = image.shape[:2]
+        im = Image.fromarray(image)
+        d = ImageDraw.Draw(im)
+
+        def px(u, v):
+            return u * W, (1.0 - v) * H
+        rgb8 = lambda c: tuple(int(255 * x + 0.5) for x in c)  # noqa: E731
+        for rect, curves, labels, title in self.panels():
+            x, y, w, h = rect
+            (l, b), (r, t) = px(x, y), px(x + w, y + h)
+            d.rectangle([l, t, r, b], fill=rgb8(PANEL_BG), outline=rgb8(FRAME))
+            for pts, col, wide in curves:
+                d.line([px(u, v) for u, v in pts], fill=rgb8(col), width=5 if wide else 2)
+            d.text((l + 3, t + 1), "  ".join(n if v is None else f"{n} {v:.3g}"
+                                             for n, v, _ in labels), fill=rgb8(FRAME))
+        return np.asarray(im)
+
+    # ------------------------------------------------------------ the window: GGUI canvas
+    def draw_canvas(self, canvas, height):
+        """canvas.triangles for the panels' backgrounds, canvas.lines for the curves (pairs of
+        vertices a segment, in fields allocated once). Widths are fractions of the window's
+        height: at least 2 and 5 pixels, or thin lines miss every pixel centre."""
+        px = 1.0 / max(height, 1)
+        panels = self.panels()
+        if self._lines is None:
+            n = 2 * (self.rows.maxlen - 1)
+            self._lines = [ti.Vector.field(2, ti.f32, n) for _ in CURVES]
+            self._bg = ti.Vector.field(2, ti.f32, 6 * len(PANELS))
+            self._edge = ti.Vector.field(2, ti.f32, 8 * len(PANELS))
+        bg, edge = [], []
+        for (x, y, w, h), _, _, _ in panels:
+            a, b, c, e = (x, y), (x + w, y), (x + w, y + h), (x, y + h)
+            bg += [a, b, c, a, c, e]
+            edge += [a, b, b, c, c, e, e, a]
+        self._bg.from_numpy(np.array(bg, np.float32))
+        self._edge.from_numpy(np.array(edge, np.float32))
+        canvas.triangles(self._bg, color=PANEL_BG)
+        canvas.lines(self._edge, 1.5 * px, color=FRAME)
+        k = 0
+        for _, curves, _, _ in panels:
+            for pts, col, wide in curves:
+                seg = np.repeat(pts, 2, axis=0)[1:-1]            # p0 p1 p1 p2 ...
+                buf = np.repeat(seg[-1:], self._lines[k].shape[0], axis=0)
+                buf[: len(seg)] = seg
+                self._lines[k].from_numpy(buf.astype(np.float32))
+                canvas.lines(self._lines[k], (5 if wide else 2.5) * px, color=col)
+                k += 1
