@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from .solvers import NAMES as INTEGRATORS      # the solver registry: one list of integrators
 
 DRAG_MODELS = ("quadratic", "linear")
-TEAR_MODELS = ("split",)                        # cloth/tearing: the tear models
+TEAR_MODELS = ("split", "break")               # cloth/tearing: the tear models
 
 
 class SceneError(ValueError):
@@ -218,7 +218,7 @@ PARAMS = {
     "tear_strain": Param(float, 0, 100, help="strain at which a spring breaks; 0 = off"),
     "tear_max_per_step": Param(int, 1, 100000, help="spring breaks a substep at most"),
     "tear_capacity": Param(float, 0, 10, help="spare particles for tearing, fraction of n^2"),
-    "tear_model": Param(str, choices=TEAR_MODELS, help="split: vertex splitting (Souza et al. 2014)"),
+    "tear_model": Param(str, choices=TEAR_MODELS, help="split: vertex splitting (Souza et al. 2014); break: springs vanish"),
     "tear_force": Param(float, 0, 1e12, unit="N",
                         help="xpbd: constraint force (N) that breaks a spring; 0 = off"),
     "cg_tol": Param(float, 0, 1, lo_open=True, help="implicit_euler: relative CG tolerance"),

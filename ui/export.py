@@ -15,6 +15,8 @@ import meshio
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
 
+from .render import cloth_triangles
+
 
 @dataclass
 class MeshFrame:
@@ -29,8 +31,8 @@ class MeshFrame:
 def mesh_of(cloth):
     """The cloth's live triangles over the live particles they hold, renumbered densely."""
     x = cloth.positions()
-    tri = cloth.tri.to_numpy()[: 3 * cloth.triangle_count].reshape(-1, 3)
-    tri = tri[(tri >= 0).all(1) & (tri < len(x)).all(1)]        # live triangles only
+    tri, alive = cloth_triangles(cloth)
+    tri = tri[alive & (tri >= 0).all(1) & (tri < len(x)).all(1)]        # live triangles only
     used = np.unique(tri)
     index = np.full(len(x), -1, np.int32)
     index[used] = np.arange(len(used), dtype=np.int32)

@@ -84,8 +84,10 @@ class Frame:
         self.version = cloth.topology_version
 
     def update_indices(self):
-        """Cloth triangles, then static ones (call again when tearing changes the cloth's)."""
-        cloth_idx = self.cloth.tri.to_numpy()[: 3 * self.tc]
+        """Cloth triangles, then static ones (call again when tearing changes the cloth's);
+        a triangle its tear model dropped is drawn as a point (no pixels)."""
+        tri, alive = cloth_triangles(self.cloth)
+        cloth_idx = np.where(alive[:, None], tri, tri[:, :1]).ravel()
         parts = [cloth_idx] + ([self.static_idx] if self.static_idx is not None else [])
         self.idx.from_numpy(np.concatenate(parts).astype(np.int32))
 
@@ -102,6 +104,14 @@ class Frame:
         c.compute_normals()
         c.update_render(int(strain_colors), float(c.params.tear_strain or 0.3))
         self.copy_cloth(c.live_particles[None], c.render_x, c.render_n, c.render_color)
+
+
+def cloth_triangles(cloth):
+    """(T, 3) triangle indices and which of them are part of the surface: all, unless the
+    tear model drops triangles that lost an edge (tear_model=break)."""
+    tri = cloth.tri.to_numpy()[: 3 * cloth.triangle_count].reshape(-1, 3)
+    alive = getattr(cloth.tearing, "triangle_alive", None)
+    return tri, np.ones(len(tri), bool) if alive is None else alive
 
 
 class GGUIRenderer:

@@ -1,9 +1,10 @@
-"""Tear models behind one interface (base.TearModel): vertex splitting (Souza et al. 2014) is
-the first. MODELS maps the `tear_model` name to its class."""
+"""Tear models behind one interface (base.TearModel): vertex splitting (Souza et al. 2014) and
+spring breaking (the JavaScript demo's). MODELS maps the `tear_model` name to its class."""
 from .base import Change, TearModel  # noqa: F401
+from .breaking import SpringBreak
 from .split import VertexSplit
 
-MODELS = {VertexSplit.name: VertexSplit}
+MODELS = {VertexSplit.name: VertexSplit, SpringBreak.name: SpringBreak}
 
 
 def make(name, model, state, params, hand, g):
