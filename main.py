@@ -6,6 +6,8 @@
     python main.py --headless --scene NAME --frames N --out FILE.mp4|.gif
     python main.py --bench --scene NAME [--frames N] [--json FILE]
     python main.py --plot STATS.jsonl [STATS2.jsonl ...] --out FIG.png|.svg
+    python main.py --list-lessons;  python main.py [--headless ...] --lesson NAME
+    python main.py [--headless ...] --compare KEY=VALUE[;KEY=VALUE] --compare ...
 
 Exit codes: 0 done, 1 simulation unstable, 2 bad command line or parameter, 130 interrupted.
 """
@@ -59,6 +61,10 @@ def parse(argv):
                    help="the app: save every input event with its frame, for --replay")
     p.add_argument("--replay", metavar="FILE",
                    help="with --headless: replay an input recording into the video")
+    p.add_argument("--lesson", help="run a lesson (see --list-lessons), in the app or --headless")
+    p.add_argument("--list-lessons", action="store_true", help="one line a lesson")
+    p.add_argument("--compare", action="append", default=[], metavar="KEY=VALUE[;KEY=VALUE]",
+                   help="a copy of the scene with these settings, side by side (repeatable)")
     p.add_argument("--plots", action="store_true",
                    help="live plots (energy, max strain, torn) drawn into the frames (the app: key p)")
     p.add_argument("--plot", nargs="+", metavar="STATS",
@@ -78,7 +84,7 @@ def parse(argv):
         fail(f"--frames {a.frames}: expected a whole number from 1 to 1000000")
     if a.fps is not None and not 1 <= a.fps <= 240:
         fail(f"--fps {a.fps}: expected 1 to 240")
-    window = not (a.headless or a.bench or a.list_scenes or a.list_params
+    window = not (a.headless or a.bench or a.list_scenes or a.list_params or a.list_lessons
                   or a.plot is not None)
     a.width = a.width or (1024 if window else 640)
     a.height = a.height or (768 if window else 480)
@@ -102,6 +108,9 @@ def parse(argv):
         fail("--record-input records the app's input: use it without --headless or --bench")
     if a.record_input and not os.path.isdir(os.path.dirname(os.path.abspath(a.record_input))):
         fail(f"--record-input {a.record_input}: its folder does not exist")
+    if (a.compare or a.lesson) and (a.bench or a.replay or a.record_input or a.export):
+        fail("--compare and --lesson run in the app or with --headless --out FILE; they do not "
+             "combine with --bench, --replay, --record-input or --export")
     if a.headless:
         if not a.out:
             fail("--headless needs --out FILE (.mp4 or .gif)")
@@ -138,6 +147,42 @@ def load_scene(a):
         fail(str(e))
 
 
+def load_lesson(a):
+    """A lesson sets the scene, its values (before any --set), its copies (unless --compare
+    names others), the frames and the live plots."""
+    import lessons
+    try:
+        les = lessons.load(a.lesson)
+    except lessons.LessonError as e:
+        fail(str(e))
+    a.scene = les.scene
+    a.set = list(les.sets) + a.set
+    a.compare = a.compare or list(les.compare)
+    a.frames = a.frames or les.frames
+    a.plots = a.plots or les.plots
+    return les
+
+
+def check_compare(a, sc):
+    """Each --compare value as KEY=VALUE strings checked against the scene (before Taichi
+    starts: a bad one is one line), in a.copy_sets."""
+    from cloth import SceneError
+    from ui.compare import parse
+    try:
+        a.copy_sets = parse(a.compare, sc) if a.compare else None
+    except SceneError as e:
+        fail(str(e))
+
+
+def compare_copies(a, sc, interactive=False):
+    """The --compare copies of the scene, or None."""
+    if not a.copy_sets:
+        return None
+    import scenes
+    from ui.compare import Copies
+    return Copies(sc, a.copy_sets, seed=a.seed, interactive=interactive, loader=scenes.load)
+
+
 def main(argv=None):
     """Every mode that runs one simulation reports an instability the same way: one line, exit
     code 1, no traceback (the headless recorder also keeps the video up to it)."""
@@ -158,6 +203,12 @@ def dispatch(a, argv):
         except FigureError as e:
             fail(str(e))
         return 0
+    if a.list_lessons:
+        import lessons
+        for les in lessons.all_lessons():
+            print(f"{les.name:<17} {les.title}")
+        return 0
+    a.lesson_info = load_lesson(a) if a.lesson else None
     if a.list_scenes:
         import scenes
         for sc in scenes.all_scenes():
@@ -168,6 +219,7 @@ def dispatch(a, argv):
         replay = read_replay(a.replay)
         a.scene, a.set = replay[0].get("scene", a.scene), list(replay[0].get("sets", [])) + a.set
     sc = load_scene(a)
+    check_compare(a, sc)
     if a.list_params:
         from cloth.scene import param_table
         print(f"--set KEY=VALUE for scene {sc.name} (another: --list-params --scene NAME)")
@@ -202,14 +254,18 @@ def dispatch(a, argv):
     if a.headless:
         return run_headless(a, sc, replay)
     from ui import app
-    return app.run(sc, a, a.effective_sets)
+    return app.run(sc, a, a.effective_sets, copies=compare_copies(a, sc, interactive=True))
 
 
 def run_headless(a, sc, replay=None):
     from cloth import Cloth
     from ui import record, render
     frames = a.frames or 120
-    if replay:
+    copies = compare_copies(a, sc)
+    if copies:
+        from ui.compare import CopiesDriver
+        driver = CopiesDriver(copies)
+    elif replay:
         import scenes
         from cloth.session import Session
         head, events = replay
@@ -224,7 +280,11 @@ def run_headless(a, sc, replay=None):
     def make_view(cloth):
         """A Frame and renderer for this cloth (again after a replayed reset or scene switch,
         in the same GGUI window); the log names the renderer once."""
-        fr = render.Frame(cloth)
+        if copies:
+            from ui.compare import CompareFrame
+            fr = CompareFrame(copies)
+        else:
+            fr = render.Frame(cloth)
         try:
             r = render.make_renderer(fr, a.width, a.height, a.renderer,
                                      log=open(os.devnull, "w") if said else sys.stderr,
@@ -238,11 +298,18 @@ def run_headless(a, sc, replay=None):
         from ui.export import MeshExporter
         os.makedirs(a.export, exist_ok=True)
         export = MeshExporter(a.export, a.fps or sc.fps)
-    overlay = None
-    if a.plots:
+    overlay, camera = None, render.make_camera(sc)
+    les = a.lesson_info
+    if a.plots or les or copies:
         from ui.overlay import Overlay
-        overlay = Overlay(plots=True)
-    return record.record(driver, make_view, render.make_camera(sc), frames, a.out,
+        overlay = Overlay(copies=len(copies.sessions) if copies else 1, plots=a.plots,
+                          title=les and les.title, look_for=les and les.look_for,
+                          labels=copies and [f"{k + 1}: {t}" for k, t in enumerate(copies.labels)])
+    if copies:
+        from ui.compare import widen
+        overlay.alarms = copies.frozen
+        widen(camera, sc, copies, a.width / a.height)
+    return record.record(driver, make_view, camera, frames, a.out,
                          a.fps or sc.fps, a.stats, export=export, overlay=overlay)
 
 

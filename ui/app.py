@@ -8,6 +8,7 @@ import time
 import numpy as np
 import taichi as ti
 
+import lessons
 import scenes
 from cloth.session import Session
 from cloth import solvers
@@ -15,7 +16,9 @@ from cloth.sim import Unstable
 
 from . import camera as cam_mod
 from . import record, render
+from .compare import CompareFrame, Copies, parse, widen
 from .plots import CURVES, LivePlots
+from .stepping import SUBSTEP_CHOICES, advance_substeps, step_line
 
 KEYS = [("LMB", "grab and pull"), ("ctrl+LMB", "cut"), ("RMB", "orbit"),
         ("shift+RMB / MMB", "pan"), ("up / down", "zoom"), ("space", "pause"), ("n", "one frame"),
@@ -33,7 +36,7 @@ CUT_RADIUS = 0.75           # grid spacings around the cursor's hit whose spring
 
 
 class App:
-    def __init__(self, scene, args, sets=()):
+    def __init__(self, scene, args, sets=(), copies=None):
         self.args = args
         try:
             self.window = ti.ui.Window(f"Tearcloth - {scene.name}", (args.width, args.height),
@@ -41,29 +44,58 @@ class App:
         except RuntimeError as e:
             raise SystemExit(f"main.py: error: cannot open a window ({e}); on a machine "
                              f"without a display use --headless --out FILE.mp4") from None
-        self.session = Session(scene, seed=args.seed, sets=sets, record=bool(args.record_input),
-                               loader=scenes.load)
+        self.session = copies or Session(scene, seed=args.seed, sets=sets,
+                                         record=bool(args.record_input), loader=scenes.load)
+        self.lesson = getattr(args, "lesson_info", None)
+        self.substeps_asked = 0         # the panel's "step 1 / 10 / 100 substeps"
         self.stats = record.open_stats(args.stats)
         self.paused, self.strain, self.wire, self.panel = False, False, False, True
-        self.plots = LivePlots() if args.plots else None
+        self.plots = None
         self.fps, self.sim_ms, self.render_ms = 0.0, 0.0, 0.0
         self.video, self.video_path = None, None
         self.last_stats = None
         self.unstable = None            # the instability report, shown in the window
+        self.plots = args.plots and self.make_plots()
         self.view_for(self.session.cloth)
+
+    def make_plots(self):
+        """One set of live plots, or one along the bottom of each copy's part of the window."""
+        cp = self.copies
+        if not cp:
+            return [LivePlots()]
+        w = 1.0 / len(cp.sessions)
+        return [LivePlots(box=(k * w + 0.01 * w, 0.02, 0.98 * w, 0.3)) for k in range(len(cp.sessions))]
+
+    def pick(self, origin, direction):
+        """(particle, offset of its copy in the picture) under the ray, or (None, None)."""
+        cp = self.copies
+        if cp is None:
+            p = self.cloth.pick(origin, direction)
+            return p, np.zeros(3)
+        hit = cp.hit(origin, direction)
+        return (None, None) if hit is None else (hit[1], cp.offsets[hit[0]])
 
     @property
     def cloth(self):
         return self.session.cloth
 
+    @property
+    def copies(self):
+        return self.session if isinstance(self.session, Copies) else None
+
     def view_for(self, cloth):
         sc = cloth.scene
         self.shown = cloth
-        self.frame = render.Frame(cloth)
+        cp = self.copies
+        self.frame = CompareFrame(cp) if cp else render.Frame(cloth)
         self.renderer = render.GGUIRenderer(self.frame, self.args.width, self.args.height,
                                             window=self.window)
         self.camera = render.make_camera(sc)
         self.orbit = cam_mod.Orbit(*sc.camera)
+        if cp:                              # back off until every copy fits
+            self.orbit = cam_mod.Orbit(widen(self.camera, sc, cp, self.aspect()), sc.camera[1])
+        if self.plots:
+            self.plots = self.make_plots()
         self.grab = None
         self.mouse_prev = None
         self.cutting = False
@@ -94,7 +126,7 @@ class App:
             elif k == "h":
                 self.panel = not self.panel
             elif k == "p":
-                self.plots = None if self.plots else LivePlots()
+                self.plots = None if self.plots else self.make_plots()
             elif k == "v":
                 self.toggle_video()
             elif k in ("=", "+", ti.ui.UP):
@@ -128,7 +160,10 @@ class App:
                 self.cutting = True
                 for t in np.arange(1, steps + 1) / steps:
                     origin, direction = cam_mod.cursor_ray(self.camera, self.aspect(), prev + t * d)
-                    s.apply("cut", origin=[float(v) for v in origin],
+                    p, off = self.pick(origin, direction)
+                    if p is None:
+                        continue
+                    s.apply("cut", origin=[float(v) for v in origin - off],     # each copy's own
                             direction=[float(v) for v in direction],
                             radius=CUT_RADIUS * c.scene.spacing)
             return
@@ -136,18 +171,19 @@ class App:
         if w.is_pressed(ti.ui.LMB):
             origin, direction = cam_mod.cursor_ray(self.camera, self.aspect(), cur)
             if self.grab is None:
-                p = c.pick(origin, direction)
+                p, off = self.pick(origin, direction)
                 if p is not None and s.apply("grab", particle=p,
                                              radius=GRAB_RADIUS * c.scene.spacing):
-                    anchor = c.positions()[p].astype(float)
+                    anchor = c.positions()[p].astype(float) + off    # in the picture
                     self.grab = {"anchor": anchor, "normal": -direction, "target": anchor,
-                                 "prev": anchor}
+                                 "prev": anchor, "offset": off}
             else:
                 g = self.grab
                 target = cam_mod.drag_target(origin, direction, g["anchor"], g["normal"])
                 if not np.allclose(target, g["target"]):
                     g["prev"], g["target"] = g["target"], target
-                    s.apply("drag", target=[float(v) for v in target])
+                    # the same target relative to each copy's placement (--compare)
+                    s.apply("drag", target=[float(v) for v in target - g["offset"]])
         elif self.grab is not None:
             g = self.grab
             vel = (g["target"] - g["prev"]) / self.cloth.params.frame_time
@@ -165,6 +201,7 @@ class App:
                 gui.text("paused: press r to reset (or change the step in the panel)")
                 if gui.button("reset"):
                     self.session.apply("reset")
+        self.draw_labels(gui)
         if not self.panel:
             return
         with gui.sub_window("Tearcloth", 0.005, 0.01, 0.27, 0.74):
@@ -178,6 +215,13 @@ class App:
                 label = ("* " if name == sc.integrator else "  ") + name
                 if gui.button(label) and name != sc.integrator:
                     changes["integrator"] = name
+            for k, c in enumerate(self.copies.cloths if self.copies else [self.cloth]):
+                head = f"{k + 1}: " if self.copies else ""
+                gui.text(f"{head}{c.params.integrator}:")
+                gui.text("   " + step_line(c))
+            for k in SUBSTEP_CHOICES:
+                if gui.button(f"step {k} substep{'s' if k > 1 else ''}"):
+                    self.substeps_asked = k
             for key, lo, hi in SLIDERS:
                 val = float(getattr(sc, key))
                 new = gui.slider_float(slider_label(key, sc), val, lo, max(hi, val))
@@ -225,6 +269,57 @@ class App:
                 gui.text(f"recording {self.video_path}")
             for i in range(0, len(KEYS), 3):
                 gui.text("  ".join(f"{k}: {v}" for k, v in KEYS[i:i + 3]))
+            if not self.args.record_input:  # a lesson is a new run: not an input event
+                gui.text("lessons:")
+                for les in lessons.all_lessons():
+                    here = self.lesson is not None and self.lesson.name == les.name
+                    if gui.button(("* " if here else "  ") + les.name) and not here:
+                        self.start_lesson(les)
+
+    def draw_labels(self, gui):
+        """The lesson's title and what to look for, and each copy's label over it."""
+        if self.lesson:
+            with gui.sub_window("Lesson", 0.3, 0.01, 0.68, 0.1):
+                gui.text(self.lesson.title)
+                for part in wrap("look for: " + self.lesson.look_for, 95):
+                    gui.text(part)
+        cp = self.copies
+        if cp:                      # numbered left to right, as they stand in the window
+            with gui.sub_window("Copies, left to right", 0.3, 0.12, 0.68, 0.04 + 0.025 * len(cp.labels)):
+                for k, label in enumerate(cp.labels):
+                    if k in cp.frozen:
+                        gui.text(f"{k + 1}: {label}   {cp.frozen[k]}", color=(1.0, 0.35, 0.3))
+                    else:
+                        gui.text(f"{k + 1}: {label}")
+
+    def start_lesson(self, les):
+        """Another lesson from the panel: its scene, settings and copies, in this window."""
+        sc = scenes.load(les.scene)
+        sc = sc.with_overrides(list(les.sets)) if les.sets else sc
+        self.lesson = les
+        if les.compare:
+            self.session = Copies(sc, parse(les.compare, sc), seed=self.args.seed,
+                                  interactive=True, loader=scenes.load)
+        else:
+            self.session = Session(sc, seed=self.args.seed, sets=list(les.sets),
+                                   loader=scenes.load)
+        if les.plots and not self.plots:
+            self.plots = True
+
+    def step_substeps(self, k):
+        """The panel's step control: pause, then k substeps of every running copy."""
+        self.paused = True
+        cloths = [c for i, c in enumerate(self.copies.cloths) if i not in self.copies.frozen] \
+            if self.copies else [self.cloth]
+        for i, c in enumerate(cloths):
+            try:
+                advance_substeps(c, k)
+            except Unstable as e:
+                if self.copies:
+                    self.copies.frozen[self.copies.cloths.index(c)] = f"blew up: frozen ({e.frame})"
+                else:
+                    self.unstable = str(e)
+        return True
 
     def toggle_video(self):
         if self.video:
@@ -244,6 +339,7 @@ class App:
         orbit_sent = None
         try:
             while w.running:
+                s = self.session            # (a lesson from the panel brings another)
                 self.step_once = False
                 self.handle_keys()
                 if s.cloth is not self.shown:        # reset or another scene
@@ -255,7 +351,10 @@ class App:
                     orbit_sent = o
                 t0 = time.perf_counter()
                 stepped = False
-                if not self.paused or self.step_once:
+                if self.substeps_asked:
+                    stepped = self.step_substeps(self.substeps_asked)
+                    self.substeps_asked = 0
+                elif not self.paused or self.step_once:
                     try:
                         s.step()
                         stepped = True
@@ -268,11 +367,12 @@ class App:
                 self.orbit.apply(self.camera)
                 self.renderer.draw(self.camera, wireframe=self.wire)
                 if stepped or self.last_stats is None:
-                    self.last_stats = record.stats_row(self.cloth)
-                    if self.plots:
-                        self.plots.add(self.last_stats)
-                if self.plots:
-                    self.plots.draw_canvas(w.get_canvas(), w.get_window_shape()[1])
+                    rows = self.copies.rows() if self.copies else [record.stats_row(self.cloth)]
+                    self.last_stats = rows[0] if rows else record.stats_row(self.cloth)
+                    for row in rows if self.plots else ():
+                        self.plots[row.get("copy", 0)].add(row)
+                for p in self.plots or ():
+                    p.draw_canvas(w.get_canvas(), w.get_window_shape()[1])
                 if self.video:
                     self.video.append_data(render._to_rgb8(w.get_image_buffer_as_numpy()))
                 self.draw_panel()
@@ -282,8 +382,8 @@ class App:
                 self.fps = 0.9 * self.fps + 0.1 / max(t2 - last, 1e-6)
                 last = t2
                 if self.stats and stepped:
-                    row = dict(self.last_stats, sim_ms=self.sim_ms, render_ms=self.render_ms)
-                    self.stats.write(row)
+                    for row in self.copies.rows() if self.copies else [self.last_stats]:
+                        self.stats.write(dict(row, sim_ms=self.sim_ms, render_ms=self.render_ms))
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr)
             return 130
@@ -317,5 +417,5 @@ def wrap(text, width):
     return textwrap.wrap(text, width) or [""]
 
 
-def run(scene, args, sets=()):
-    return App(scene, args, sets).run()
+def run(scene, args, sets=(), copies=None):
+    return App(scene, args, sets, copies).run()

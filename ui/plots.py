@@ -61,7 +61,10 @@ class LivePlots:
                 t = data[:, 0]
                 ys = data[:, [1 + i for i in idx]]
                 lo, hi = float(np.nanmin(ys)), float(np.nanmax(ys))
-                span = hi - lo if hi > lo else max(abs(hi), 1.0)
+                if k > 0:                   # strain and torn from 0: their noise stays small
+                    lo = min(lo, 0.0)
+                # energies: at least 2 % of their size, or round-off fills the panel
+                span = max(hi - lo, 0.02 * max(abs(hi), abs(lo)), 1e-9)
                 tx = (t - max(t[0], t[-1] - self.seconds)) / self.seconds   # grows, then scrolls
                 for j, i in enumerate(idx):
                     u = rect[0] + 0.03 * w + tx * 0.94 * rect[2]
