@@ -2,6 +2,7 @@
 `python main.py --lesson NAME` runs one in the app or with --headless; --list-lessons lists
 them in ORDER. docs/lessons.md is the guide; tests/test_lessons.py checks its numbers."""
 import importlib
+import io
 from dataclasses import dataclass
 
 ORDER = ("euler_blowup", "super_elastic", "implicit_damping", "xpbd_stiffness",
@@ -32,3 +33,34 @@ def load(name):
 
 def all_lessons():
     return [load(name) for name in ORDER]
+
+
+def scene_of(lesson, sets=()):
+    """The lesson's scene with its settings (and `sets`, as --set after them), substeps fitted
+    as main.py fits them."""
+    import scenes
+    from cloth import stability
+    sc = scenes.load(lesson.scene)
+    pairs = list(lesson.sets) + list(sets)
+    if not pairs:
+        return sc
+    sc, _ = stability.fit_substeps(sc.with_overrides(pairs), [p.split("=", 1)[0] for p in pairs])
+    return sc
+
+
+def simulate(lesson, frames=None, sets=(), log=None):
+    """Run a lesson headless without pictures, the scripted drags included: (copies, rows),
+    rows[k] the stats rows of copy k a frame (frame 0 the start), until it froze."""
+    from ui.compare import Copies, CopiesDriver, parse
+    sc = scene_of(lesson, sets)
+    copies = Copies(sc, parse(lesson.compare, sc) if lesson.compare else [[]],
+                    log=log or io.StringIO())
+    driver = CopiesDriver(copies)
+    rows = [[] for _ in copies.sessions]
+    for f in range(frames or lesson.frames):
+        if f:
+            driver.before_frame()
+            driver.step()
+        for r in driver.rows():
+            rows[r["copy"]].append(r)
+    return copies, rows

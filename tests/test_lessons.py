@@ -1,16 +1,14 @@
 """Lessons: listed, run headless with their title drawn into the frames, and every number that
 docs/lessons.md states, measured on the lesson as shipped (its scene, settings and copies)."""
-import io
-import json
 
 import imageio.v2 as imageio
-import numpy as np
 import pytest
 
 import lessons
 import scenes
 from cloth import stability
-from ui.compare import Copies, CopiesDriver, parse
+from ui.compare import parse
+from ui.stepping import step_report
 
 
 def test_list_lessons_names_every_lesson_in_order(run_main):
@@ -44,3 +42,83 @@ def test_a_headless_lesson_draws_its_title_and_labels(run_main, tmp_path):
     assert (a[band].min(-1) > 240).mean() > 0.5                      # on a white band
     # the plots are on (the lesson says so): each copy's panels along the bottom
     assert (a[-80:].min(-1) > 250).sum() > 20 * (b[-80:].min(-1) > 250).sum() + 1000
+
+
+# ---------------------------------------------------------------- the guide's numbers
+@pytest.fixture(scope="module")
+def ran():
+    """Each lesson as shipped, simulated once (its frames, its copies, its scripted drags)."""
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            cache[name] = lessons.simulate(lessons.load(name))
+        return cache[name]
+    return get
+
+
+def energy(r):
+    return r["kinetic_energy"] + r["potential_energy"]
+
+
+def test_euler_blowup(ran):
+    from tests.helpers import energy_of_spring, spring
+    # one spring: explicit Euler's energy grows by exactly 1 + (w h)^2 a step (w h = 0.5)
+    c = spring(k=100.0, m=1.0, h=0.05, integrator="explicit_euler", kd=0.0)
+    e0 = energy_of_spring(c, 100.0, 1.0)
+    c.step()
+    assert energy_of_spring(c, 100.0, 1.0) / e0 == pytest.approx(1.25, rel=1e-9)
+    cp, rows = ran("euler_blowup")
+    explicit, symplectic = rows
+    assert cp.frozen == {0: "blew up at frame 2: frozen"}
+    assert cp.cloths[0].params.dt == pytest.approx(1 / 1920)
+    assert step_report(cp.cloths[1])[1] == pytest.approx(1.28, abs=0.005)      # w h
+    assert energy(explicit[0]) == pytest.approx(5.886, abs=1e-3)
+    assert energy(explicit[1]) == pytest.approx(98.3, rel=0.02)      # 17 times in one frame
+    assert len(symplectic) == 120 and all(r["finite"] for r in symplectic)
+    assert energy(symplectic[-1]) == pytest.approx(4.70, abs=0.05)   # below the start: damped
+    assert max(energy(r) for r in symplectic) <= energy(symplectic[0]) + 1e-6
+
+
+def test_super_elastic(ran):
+    cp, (free, limited) = ran("super_elastic")
+    assert max(r["max_strain"] for r in free) == pytest.approx(0.165, abs=0.003)
+    assert max(r["max_strain"] for r in limited) == pytest.approx(0.100, abs=5e-4)
+
+
+def test_implicit_damping(ran):
+    cp, (implicit, bdf2, reference) = ran("implicit_damping")
+    assert [c.params.substeps for c in cp.cloths] == [1, 1, 32]
+    ke = [r[-1]["kinetic_energy"] for r in (implicit, bdf2, reference)]
+    assert ke[2] == pytest.approx(1.31, rel=0.02)
+    assert ke[0] / ke[2] == pytest.approx(0.36, abs=0.02)
+    assert ke[1] / ke[2] == pytest.approx(0.52, abs=0.02)
+    # and the energy lost: the total at 1.5 s against the start (5.89 J)
+    assert [round(energy(r[-1]), 2) for r in (implicit, bdf2, reference)] == \
+        pytest.approx([3.91, 4.12, 4.86], abs=0.03)
+
+
+def test_xpbd_stiffness(ran):
+    cp, rows = ran("xpbd_stiffness")
+    strain = [r[-1]["max_strain"] for r in rows]
+    assert strain == pytest.approx([1.26, 0.81, 0.32], abs=0.02)
+
+
+def test_break_vs_split(ran):
+    cp, (broke, split) = ran("break_vs_split")
+    assert broke[-1]["particles"] == 32 * 32                  # nothing added
+    assert split[-1]["particles"] == 1089                      # 65 copies made
+    assert broke[-1]["torn"] == pytest.approx(127, abs=6)
+    assert split[-1]["torn"] == pytest.approx(48, abs=4)
+    assert all(r["finite"] for r in broke + split)
+
+
+def test_stable_step(ran):
+    cp, rows = ran("stable_step")
+    limits = [stability.max_stable_dt(c.top, c.params) for c in cp.cloths]
+    assert [round(h * 1e3, 3) for h in limits] == [0.800, 0.587, 0.424]
+    assert limits[0] / limits[1] == pytest.approx(1.37, abs=0.02)   # near sqrt(2) a doubling
+    assert limits[1] / limits[2] == pytest.approx(1.37, abs=0.02)
+    assert cp.cloths[0].params.dt == pytest.approx(1 / 1920)     # 0.521 ms: between the last two
+    assert cp.frozen == {2: "blew up at frame 1: frozen"}
+    assert len(rows[0]) == len(rows[1]) == 90
