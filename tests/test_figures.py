@@ -58,9 +58,11 @@ def test_copies_and_files_share_an_axis_each_labelled(tmp_path, rows):
     # a row that names its integrator takes the registry's colour
     assert strain.lines[1].get_color() == pytest.approx(
         tuple(c / 255 for c in solvers.info("xpbd").colour))
-    b = write(tmp_path / "b.jsonl", rows)
-    labels = [ln.get_label() for ln in figures.stats_figure([a, b]).axes[1].lines]
-    assert labels == ["a: ks=30", "a: ks=60", "b"]
+    b = write(tmp_path / "b.jsonl", rows, integrator="xpbd")
+    lines = figures.stats_figure([a, b]).axes[1].lines
+    assert [ln.get_label() for ln in lines] == ["a: ks=30", "a: ks=60", "b"]
+    # two series of one integrator: the registry cannot tell them apart, the cycle does
+    assert len({ln.get_color() for ln in lines}) == 3
 
 
 def test_png_and_svg_are_written(tmp_path, rows, run_main):

@@ -101,8 +101,10 @@ def stats_figure(paths, title=None):
     data = series(paths)
     fig = Figure(figsize=(7.0, 7.0), layout="constrained")
     ax_e, ax_s, ax_t = fig.subplots(3, 1, sharex=True)
+    # the registry's colours where they tell the series apart, else matplotlib's cycle
+    by_solver = len({integrator for _, integrator, _ in data}) == len(data)
     for k, (label, integrator, c) in enumerate(data):
-        col = colour_of(integrator, k)
+        col = colour_of(integrator if by_solver else None, k)
         for key, name, style in ENERGY:
             ax_e.plot(c["t"], c[key], style, color=col, label=f"{label}, {name}" if len(data) > 1
                       else name)
