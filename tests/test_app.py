@@ -45,40 +45,54 @@ def window_pixel(scene, point, w, h):
     return int((x + 1) / 2 * w), int((1 - y) / 2 * h)
 
 
+def launch(display, stats, *args, rows=10):
+    """Start the app under Xvfb writing --stats; once it has written `rows` rows:
+    (process, env, window id). Skips where GGUI finds no Vulkan driver."""
+    env = dict(os.environ, DISPLAY=display)
+    p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--stats", str(stats),
+                          *args], env=env, cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(lines(stats)) < rows and p.poll() is None:
+        time.sleep(0.3)
+    if p.poll() is not None:
+        err = p.communicate()[1]
+        if "Vulkan" in err:
+            pytest.skip(f"no Vulkan driver for GGUI: {err.strip().splitlines()[-1]}")
+        pytest.fail(f"the app exited early: {err}")
+    wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"], env=env,
+                         capture_output=True, text=True, timeout=30).stdout.split()[0]
+    return p, env, wid
+
+
+def xdotool(env, *args):
+    subprocess.run(["xdotool", *args], env=env, timeout=30)
+
+
+def drag_down(env, wid, x, y, step, steps=25):
+    """Press the left button at (x, y) and move it down `steps` times by `step` pixels."""
+    xdotool(env, "mousemove", "--window", wid, str(x), str(y))
+    time.sleep(0.3)
+    xdotool(env, "mousedown", "1")
+    for k in range(1, steps + 1):
+        xdotool(env, "mousemove", "--window", wid, str(x), str(y + step * k))
+        time.sleep(0.08)
+    time.sleep(0.5)
+
+
 def test_drag_in_a_real_window_tears_the_cloth_and_replays(display, tmp_path):
     stats, rec = tmp_path / "app.jsonl", tmp_path / "input.jsonl"
-    env = dict(os.environ, DISPLAY=display)
-    p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--width", "640",
-                          "--height", "480", "--stats", str(stats), "--record-input", str(rec)],
-                         env=env, cwd=ROOT,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p, env, wid = launch(display, stats, "--width", "640", "--height", "480", "--record-input", str(rec))
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline and len(lines(stats)) < 10 and p.poll() is None:
-            time.sleep(0.3)
-        if p.poll() is not None:
-            out, err = p.communicate()
-            if "Vulkan" in err:
-                pytest.skip(f"no Vulkan driver for GGUI: {err.strip().splitlines()[-1]}")
-            pytest.fail(f"the app exited early: {err}")
-        wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"], env=env,
-                             capture_output=True, text=True, timeout=30).stdout.split()[0]
         sc = scenes.load("tear")
         bottom = np.asarray(sc.origin) + sc.size * np.asarray(sc.axis_v) + 0.5 * sc.size * np.asarray(sc.axis_u)
         x, y = window_pixel(sc, bottom + np.array([0, 0.02, 0]), 640, 480)
         before = lines(stats)[-1]
-        xd = lambda *a: subprocess.run(["xdotool", *a], env=env, timeout=30)  # noqa: E731
-        xd("mousemove", "--window", wid, str(x), str(y))
-        time.sleep(0.3)
-        xd("mousedown", "1")
-        for k in range(1, 26):
-            xd("mousemove", "--window", wid, str(x), str(y + 8 * k))
-            time.sleep(0.08)
-        time.sleep(0.5)
+        drag_down(env, wid, x, y, 8)
         pulled = lines(stats)[-1]
-        xd("mouseup", "1")
+        xdotool(env, "mouseup", "1")
         time.sleep(0.5)
-        xd("key", "Escape")
+        xdotool(env, "key", "Escape")
         p.wait(timeout=60)
     finally:
         if p.poll() is None:

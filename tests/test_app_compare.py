@@ -1,17 +1,12 @@
 """The window with --compare, under Xvfb: a real mouse drag on the right-hand copy reaches both
 copies as the same particle and target, so two copies with the same settings stay identical
 row by row while the drag tears them."""
-import os
-import subprocess
-import sys
 import time
 
 import numpy as np
-import pytest
 
 import scenes
-from conftest import ROOT
-from tests.test_app import display, lines, pytestmark  # noqa: F401  (the Xvfb fixture)
+from tests.test_app import display, drag_down, launch, lines, pytestmark, xdotool  # noqa: F401
 from ui import camera as cam_mod
 from ui import render
 from ui.compare import Copies, widen
@@ -26,22 +21,9 @@ def pixel(camera, point):
 
 def test_a_drag_on_one_copy_in_the_window_drives_both(display, tmp_path):
     stats = tmp_path / "app.jsonl"
-    env = dict(os.environ, DISPLAY=display)
-    p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--width", str(W),
-                          "--height", str(H), "--stats", str(stats), "--set", "n=16",
-                          "--compare", "ks=30", "--compare", "ks=30"],
-                         env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p, env, wid = launch(display, stats, "--width", str(W), "--height", str(H), "--set", "n=16",
+                         "--compare", "ks=30", "--compare", "ks=30", rows=20)
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline and len(lines(stats)) < 20 and p.poll() is None:
-            time.sleep(0.3)
-        if p.poll() is not None:
-            err = p.communicate()[1]
-            if "Vulkan" in err:
-                pytest.skip(f"no Vulkan driver for GGUI: {err.strip().splitlines()[-1]}")
-            pytest.fail(f"the app exited early: {err}")
-        wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"], env=env,
-                             capture_output=True, text=True, timeout=30).stdout.split()[0]
         # where the app draws copy 2's bottom middle (the same placement and camera)
         sc = scenes.load("tear").with_overrides(["n=16"])
         cp = Copies(sc, [["ks=30"], ["ks=30"]])
@@ -49,17 +31,10 @@ def test_a_drag_on_one_copy_in_the_window_drives_both(display, tmp_path):
         widen(cam, sc, cp, W / H)
         bottom = np.asarray(sc.origin) + sc.size * np.asarray(sc.axis_v) + 0.5 * sc.size * np.asarray(sc.axis_u)
         x, y = pixel(cam, bottom + cp.offsets[1] + np.array([0, 0.03, 0]))
-        xd = lambda *a: subprocess.run(["xdotool", *a], env=env, timeout=30)  # noqa: E731
-        xd("mousemove", "--window", wid, str(x), str(y))
-        time.sleep(0.3)
-        xd("mousedown", "1")
-        for k in range(1, 26):
-            xd("mousemove", "--window", wid, str(x), str(y + 6 * k))
-            time.sleep(0.08)
+        drag_down(env, wid, x, y, 6)
+        xdotool(env, "mouseup", "1")
         time.sleep(0.5)
-        xd("mouseup", "1")
-        time.sleep(0.5)
-        xd("key", "Escape")
+        xdotool(env, "key", "Escape")
         p.wait(timeout=60)
     finally:
         if p.poll() is None:
