@@ -5,7 +5,7 @@ from lessons import Lesson
 LESSON = Lesson(
     name="euler_blowup",
     title="Explicit Euler blows up where symplectic Euler does not (same k, same h)",
-    look_for="the left cloth's total energy climbs until it explodes and freezes; the right one swings on",
+    look_for="the left cloth's energy jumps 17-fold in one frame, it explodes in frame 2 and freezes; the right one swings on",
     scene="hanging",
     sets=("strain_limit=0",),       # Provot's limit would hide the growth (see the README)
     compare=("integrator=explicit_euler", "integrator=symplectic_euler"),
