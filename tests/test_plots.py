@@ -109,3 +109,28 @@ def test_window_canvas_draws_the_same_curves(tmp_path):
     img = render._to_rgb8(r.window.get_image_buffer_as_numpy()).astype(int)
     hits = curve_hits(img, lp)
     assert min(hits.values()) >= 0.9, hits
+
+
+def test_window_plots_do_not_grow_resident_memory():
+    # with a uniform colour a draw, lavapipe recompiled (and kept) a shader for every curve:
+    # 0.9 MB a frame; with per-vertex colours resident memory stays flat
+    from tests.test_memory import rss_mb
+    c = Cloth(tear())
+    fr = render.Frame(c)
+    try:
+        r = render.GGUIRenderer(fr, 160, 120)
+    except RuntimeError as e:
+        pytest.skip(f"no Vulkan for GGUI: {e}")
+    cam, lp = render.make_camera(c.scene), LivePlots()
+    for k in range(260):
+        if k < 60:
+            c.step()
+            lp.add(record.stats_row(c))
+        elif k == 60:
+            before = rss_mb()
+        fr.update()
+        r.draw(cam)
+        lp.draw_canvas(r.canvas, 120)
+        r.window.get_image_buffer_as_numpy()
+    grown = rss_mb() - before
+    assert grown < 15, f"resident memory grew by {grown:.1f} MB over 200 frames"

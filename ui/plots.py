@@ -101,14 +101,19 @@ class LivePlots:
     def draw_canvas(self, canvas, height):
         """canvas.triangles for the panels' backgrounds, canvas.lines for the curves (pairs of
         vertices a segment, in fields allocated once). Widths are fractions of the window's
-        height: at least 2 and 5 pixels, or thin lines miss every pixel centre."""
+        height: at least 2 and 5 pixels, or thin lines miss every pixel centre. Colours go per
+        vertex: on lavapipe a uniform colour that changes between draws recompiles the shader
+        and leaks about 0.2 MB a draw (measured: 0.9 MB a frame, flat with per-vertex colours)."""
         px = 1.0 / max(height, 1)
         panels = self.panels()
         if self._lines is None:
             n = 2 * (self.rows.maxlen - 1)
             self._lines = [ti.Vector.field(2, ti.f32, n) for _ in CURVES]
+            self._colours = [solid(n, c[2]) for c in CURVES]
             self._bg = ti.Vector.field(2, ti.f32, 6 * len(PANELS))
             self._edge = ti.Vector.field(2, ti.f32, 8 * len(PANELS))
+            self._bg_colour, self._edge_colour = solid(6 * len(PANELS), PANEL_BG), \
+                solid(8 * len(PANELS), FRAME)
         bg, edge = [], []
         for (x, y, w, h), _, _, _ in panels:
             a, b, c, e = (x, y), (x + w, y), (x + w, y + h), (x, y + h)
@@ -116,8 +121,8 @@ class LivePlots:
             edge += [a, b, b, c, c, e, e, a]
         self._bg.from_numpy(np.array(bg, np.float32))
         self._edge.from_numpy(np.array(edge, np.float32))
-        canvas.triangles(self._bg, color=PANEL_BG)
-        canvas.lines(self._edge, 1.5 * px, color=FRAME)
+        canvas.triangles(self._bg, per_vertex_color=self._bg_colour)
+        canvas.lines(self._edge, 1.5 * px, per_vertex_color=self._edge_colour)
         k = 0
         for _, curves, _, _ in panels:
             for pts, col, wide in curves:
@@ -125,5 +130,13 @@ class LivePlots:
                 buf = np.repeat(seg[-1:], self._lines[k].shape[0], axis=0)
                 buf[: len(seg)] = seg
                 self._lines[k].from_numpy(buf.astype(np.float32))
-                canvas.lines(self._lines[k], (5 if wide else 2.5) * px, color=col)
+                canvas.lines(self._lines[k], (5 if wide else 2.5) * px,
+                             per_vertex_color=self._colours[k])
                 k += 1
+
+
+def solid(n, rgb):
+    """A field of n copies of one colour (GGUI's per-vertex colours)."""
+    f = ti.Vector.field(3, ti.f32, n)
+    f.from_numpy(np.tile(np.asarray(rgb, np.float32), (n, 1)))
+    return f
