@@ -71,7 +71,7 @@ def test_euler_blowup(ran):
     cp, rows = ran("euler_blowup")
     explicit, symplectic = rows
     assert cp.frozen == {0: "blew up at frame 2: frozen"}
-    assert cp.cloths[0].params.dt == pytest.approx(1 / 1920)
+    assert cp.cloths[0].params.dt == pytest.approx(1 / 1920) and cp.cloths[0].top.n == 24
     assert step_report(cp.cloths[1])[1] == pytest.approx(1.28, abs=0.005)      # w h
     assert energy(explicit[0]) == pytest.approx(5.886, abs=1e-3)
     assert energy(explicit[1]) == pytest.approx(98.3, rel=0.02)      # 17 times in one frame
