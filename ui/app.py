@@ -109,9 +109,12 @@ class App:
 
     def handle_keys(self):
         w, s = self.window, self.session
+        shifted = False     # a Shift press queued before the key: a slow frame misses is_pressed
         for e in w.get_events(ti.ui.PRESS):
             k = e.key
-            if k == ti.ui.ESCAPE:
+            if k == ti.ui.SHIFT:
+                shifted = True
+            elif k == ti.ui.ESCAPE:
                 w.running = False
             elif k == " ":
                 self.paused = not self.paused
@@ -134,7 +137,7 @@ class App:
             elif k in ("-", ti.ui.DOWN):
                 self.orbit.zoom(1.1)
             elif k == ti.ui.TAB:
-                self.switch_scene(-1 if w.is_pressed(ti.ui.SHIFT) else 1)
+                self.switch_scene(-1 if shifted or w.is_pressed(ti.ui.SHIFT) else 1)
             elif isinstance(k, str) and k.isdigit() and 1 <= int(k) <= len(scenes.ORDER):
                 s.apply("scene", name=scenes.ORDER[int(k) - 1])   # where a GGUI reports digits
 
@@ -218,7 +221,7 @@ class App:
             for k, c in enumerate(self.copies.cloths if self.copies else [self.cloth]):
                 head = f"{k + 1}: " if self.copies else ""
                 gui.text(f"{head}{c.params.integrator}:")
-                gui.text("   " + step_line(c))
+                gui.text("   " + step_line(c, wait=False))
             for k in SUBSTEP_CHOICES:
                 if gui.button(f"step {k} substep{'s' if k > 1 else ''}"):
                     self.substeps_asked = k
