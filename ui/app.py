@@ -222,7 +222,7 @@ class App:
                 head = f"{k + 1}: " if self.copies else ""
                 gui.text(f"{head}{c.params.integrator}:")
                 gui.text("   " + step_line(c, wait=False))
-            for k in SUBSTEP_CHOICES:
+            for k in SUBSTEP_CHOICES if not self.args.record_input else ():   # not an input event
                 if gui.button(f"step {k} substep{'s' if k > 1 else ''}"):
                     self.substeps_asked = k
             for key, lo, hi in SLIDERS:
