@@ -18,7 +18,7 @@ def drive(session):
         if 5 < k < 35:
             session.apply("drag", target=(anchor + [0.0, -0.02 * (k - 5), 0.02 * (k - 5)]).tolist())
         if k == 20:
-            session.apply("set", values={"ks": 25.0, "wind": [2.0, 0.0, 1.0]})
+            session.apply("set", values={"ks": 800.0, "wind": [2.0, 0.0, 1.0]})
         if k == 35:
             session.apply("release", velocity=[0.0, 1.0, 0.0])
         if k == 45:
@@ -45,7 +45,7 @@ def test_replay_reproduces_the_live_run(tmp_path):
         play.before_frame()
         again.step()
         assert np.array_equal(again.cloth.positions(), want[k]), f"frame {k} differs"
-    assert again.cloth.params.ks == 30.0          # the reset restored the scene's value
+    assert again.cloth.params.ks == scenes.load("tear").ks == 930.0   # the reset restored it
 
 
 def test_a_run_without_events_differs_so_the_test_can_fail():

@@ -28,7 +28,9 @@ KEYS = [("LMB", "grab and pull"), ("ctrl+LMB", "cut"), ("RMB", "orbit"),
 # GGUI 1.7.4 reports letters, space, Tab, Return, BackSpace, Escape, the arrows and the
 # modifiers, but no digits, '+', '-', '=' or F-keys: scenes switch with Tab and the panel.
 # (key, lowest, highest) of the panel's sliders; the scene's own value widens the range
-SLIDERS = [("ks", 0.0, 200.0), ("ks_shear", 0.0, 50.0), ("ks_bend", 0.0, 5.0),
+# the stiffnesses' sliders reach four times the scene's own value (their units differ between
+# the membrane and the rope rule)
+SLIDERS = [("ks", 0.0, 0.0), ("ks_shear", 0.0, 0.0), ("ks_bend", 0.0, 0.0),
            ("kd", 0.0, 0.2), ("drag", 0.0, 2.0), ("strain_limit", 0.0, 0.5),
            ("tear_strain", 0.0, 1.0), ("wind_coeff", 0.0, 5.0)]
 GRAB_RADIUS = 1.5           # grid spacings around the picked particle held by the hand
@@ -227,7 +229,8 @@ class App:
                     self.substeps_asked = k
             for key, lo, hi in SLIDERS:
                 val = float(getattr(sc, key))
-                new = gui.slider_float(slider_label(key, sc), val, lo, max(hi, val))
+                top = max(hi, val, 4.0 * float(getattr(self.session.scene, key)))
+                new = gui.slider_float(slider_label(key, sc), val, lo, top)
                 if new != val:
                     changes[key] = new
             if sc.integrator == "implicit_euler":
@@ -407,11 +410,9 @@ class App:
 
 
 def slider_label(key, sc):
-    """A slider's name with its unit from the parameter table (the label ImGui shows)."""
-    from cloth.scene import PARAMS
-    unit = PARAMS[key].unit
-    if key == "drag":
-        unit = "1/s" if sc.drag_model == "linear" else "1/m"
+    """A slider's name with its unit in this scene (the label ImGui shows)."""
+    from cloth.scene import unit_of
+    unit = unit_of(key, sc)
     return f"{key} ({unit})" if unit else key
 
 
