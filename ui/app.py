@@ -229,7 +229,7 @@ class App:
                     self.substeps_asked = k
             for key, lo, hi in SLIDERS:
                 val = float(getattr(sc, key))
-                top = max(hi, val, 4.0 * float(getattr(self.session.scene, key)))
+                top = max(hi, val, 4.0 * float(getattr(self.cloth.scene, key)))
                 new = gui.slider_float(slider_label(key, sc), val, lo, top)
                 if new != val:
                     changes[key] = new
