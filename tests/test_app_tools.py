@@ -103,7 +103,10 @@ def test_tab_switches_scene_and_ctrl_drag_cuts_and_both_replay(display, tmp_path
         n = len(app.rows())
         app.wait_rows(5, since=n)
         switched = app.rows()[-1]
-        app.key("shift+Tab")
+        app.xd("keydown", "--window", app.wid, "shift")   # held well before Tab: on a busy
+        time.sleep(0.5)                                    # machine a quick shift+Tab arrived
+        app.key("Tab")                                     # as a plain Tab
+        app.xd("keyup", "--window", app.wid, "shift")
         app.wait_rows(3, since=len(app.rows()))
         back = app.rows()[-1]
         app.quit()
