@@ -3,6 +3,7 @@ event, so that --record-input can save it and --headless --replay can play it ba
 import math
 import os
 import sys
+import textwrap
 import time
 
 import numpy as np
@@ -12,6 +13,7 @@ import lessons
 import scenes
 from cloth.session import Session
 from cloth import solvers
+from cloth.scene import unit_of
 from cloth.sim import Unstable
 
 from . import camera as cam_mod
@@ -411,13 +413,11 @@ class App:
 
 def slider_label(key, sc):
     """A slider's name with its unit in this scene (the label ImGui shows)."""
-    from cloth.scene import unit_of
     unit = unit_of(key, sc)
     return f"{key} ({unit})" if unit else key
 
 
 def wrap(text, width):
-    import textwrap
     return textwrap.wrap(text, width) or [""]
 
 
