@@ -100,6 +100,9 @@ class Model:
         self.spring_L = g.field(real, Sf)
         self.spring_family = g.field(ti.i32, Sf)
         self.spring_alive = g.field(ti.i32, Sf)
+        # the part of its edge a spring stands for: 1, or 1/2 on each side of a torn edge
+        # (a vertex split's twin and its original share the edge's k and kd)
+        self.spring_share = g.field(real, Sf if features.tearing else 1)
         # colour ranges: structural and shear first (Provot visits those), then bend (XPBD
         # visits all)
         self.all_colours = list(top.colours) + list(top.bend_colours or [])
@@ -154,6 +157,8 @@ class Model:
             self.spring_L.from_numpy(pad(top.rest_length, S).astype(real))
             self.spring_family.from_numpy(pad(top.family, S).astype(np.int32))
             self.spring_alive.from_numpy(pad(np.ones(self.spring_count, np.int32), S))
+            if self.features.tearing:
+                self.spring_share.fill(1.0)
         for c, (b, e) in enumerate(self.all_colours):
             self.colour_begin[c], self.colour_end[c] = b, e
         if self.spring_lists:
@@ -180,6 +185,21 @@ class Model:
         return (self.spring_a.to_numpy()[:S], self.spring_b.to_numpy()[:S],
                 self.spring_L.to_numpy()[:S].astype(np.float64),
                 self.spring_family.to_numpy()[:S], self.spring_alive.to_numpy()[:S] == 1)
+
+    def shares(self):
+        """Each live spring's share of its edge (see spring_share), float64."""
+        S = self.live_springs[None] if self.spring_lists else self.spring_count
+        if not self.features.tearing:
+            return np.ones(S)
+        return self.spring_share.to_numpy()[:S].astype(np.float64)
+
+    @ti.func
+    def share(self, s):
+        """Spring s's share of its edge: its k and kd are scaled by it (1 without tearing)."""
+        r = self.real(1.0)
+        if ti.static(self.features.tearing):
+            r = self.spring_share[s]
+        return r
 
 
 def stencil_of(top):

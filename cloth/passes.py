@@ -92,7 +92,8 @@ class Physics:
             fam = m.spring_family[s]
             mem = ti.static(self.features.membrane)
             ks = spring_stiffness(self.params.k_family[None][fam], fam, L, mem)
-            fp += spring_force(xp, x[q], vp, v[q], ks, kd, L, push_only(fam, mem))
+            r = m.share(s)
+            fp += spring_force(xp, x[q], vp, v[q], r * ks, r * kd, L, push_only(fam, mem))
         return fp
 
     @ti.func

@@ -308,6 +308,7 @@ class Cloth:
         m = self.model.m.to_numpy()[: len(x)].astype(np.float64)
         a, b, L, fam, alive = self.springs()
         ks = stiffness_np((sc.ks, sc.ks_shear, sc.ks_bend), fam, L, self.features.membrane)
+        ks = ks * self.model.shares()
         length = np.linalg.norm(x[a] - x[b], axis=1)
         strain = np.where(alive, length / np.maximum(L, 1e-12) - 1.0, 0.0)
         acts = alive & ~(self.features.membrane & (fam == 2) & (length > L))   # bend springs only push

@@ -151,3 +151,43 @@ def test_tearing_on_with_nothing_tearing_moves_the_cloth_exactly_as_tearing_off(
     assert idle.tearing.breaks == 0
     assert np.array_equal(off.positions(), idle.positions())
     assert np.array_equal(off.velocities(), idle.velocities())
+
+
+def in_plane_k_over_m(c):
+    """Each live particle's sum of in-plane k (its springs' shares) over its mass (1/s^2)."""
+    from cloth.physics import stiffness_np
+    a, b, L, fam, alive = c.springs()
+    k = stiffness_np((c.scene.ks, c.scene.ks_shear, c.scene.ks_bend), fam, L,
+                     c.features.membrane) * c.model.shares()
+    on = alive & (fam != 2)
+    K = np.zeros(c.live_particles[None])
+    np.add.at(K, a[on], k[on])
+    np.add.at(K, b[on], k[on])
+    return K / c.model.m.to_numpy()[: len(K)]
+
+
+def test_a_cut_does_not_make_the_cloth_jitter():
+    """Vertex splits keep each particle's k/m (so its stable step): the twins on a torn edge
+    share its k and kd, and a vertex's pieces share its mass as they share its stiffness.
+    With equal masses and twins at full k, a cut across the tear scene's sheet left corner
+    pieces at 1/8 of the mass and the cut jittered at 25 m/s within a frame."""
+    sc = dataclasses.replace(scenes.load("tear"), drags=())
+    c = Cloth(sc)
+    for _ in range(5):
+        c.step()
+    before = in_plane_k_over_m(c).max()
+    x = c.positions().astype(float)
+    a, b, _, fam, alive = c.springs()
+    mid = 0.5 * (x[a] + x[b])
+    hit = x[c.particle_at(0.5, 0.5)]
+    near = np.nonzero(alive & (fam != 2) & (np.linalg.norm(mid - hit, axis=1) <= 0.08))[0]
+    change = c.tearing.cut_springs(near[np.argsort(np.linalg.norm(mid[near] - hit, axis=1))])
+    c.notify_model_changed(change)
+    assert change.breaks >= 20 and len(change.splits) >= 20
+    # within the little mass a piece with no in-plane spring keeps (split.share_mass)
+    assert in_plane_k_over_m(c).max() <= before * 1.05
+    for _ in range(2):
+        c.step()
+        # gravity alone gives 0.16 m/s a frame; the jitter gave 25 m/s
+        assert np.abs(c.velocities()).max() < 1.0
+    assert abs(float(c.model.m.to_numpy()[: c.live_particles[None]].sum()) - sc.mass) < 1e-5

@@ -86,7 +86,7 @@ class BDF2(ImplicitEuler):
         s = e >> 1
         L = m.spring_L[s]
         k = spring_stiffness(self.params.k_family[None][m.spring_family[s]], m.spring_family[s], L,
-                             self.physics.features.membrane)
+                             self.physics.features.membrane) * m.share(s)
         l = (x[p] - x[q]).norm()
         g = l * 0.0
         if l > 1e-12:

@@ -55,7 +55,7 @@ class ImplicitEuler:
         q = m.spring_b[s] if (e & 1) == 0 else m.spring_a[s]
         L = m.spring_L[s]
         k = spring_stiffness(self.params.k_family[None][m.spring_family[s]], m.spring_family[s], L,
-                             self.physics.features.membrane)
+                             self.physics.features.membrane) * m.share(s)
         x12 = x[p] - x[q]
         l = x12.norm()
         u = ti.zero(x12)
@@ -66,7 +66,7 @@ class ImplicitEuler:
         on = 1.0 - push_only(m.spring_family[s], self.physics.features.membrane) * ti.select(l > L, 1.0, 0.0)
         h = self.step_scale()
         k1, k2 = on * k * (1.0 - g), on * k * g
-        return q, u, on * h * self.params.kd[None] + h * h * k1, h * h * k2, k1, k2
+        return q, u, on * h * self.params.kd[None] * m.share(s) + h * h * k1, h * h * k2, k1, k2
 
     @ti.func
     def drag_block(self, p, d):

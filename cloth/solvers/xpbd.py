@@ -57,7 +57,7 @@ class XPBD:
         wa, wb = self.hand.inv_mass(m.w, a), self.hand.inv_mass(m.w, b)
         L = m.spring_L[s]
         k = spring_stiffness(self.params.k_family[None][m.spring_family[s]], m.spring_family[s], L,
-                             self.physics.features.membrane)
+                             self.physics.features.membrane) * m.share(s)
         x12 = x[a] - x[b]
         l = x12.norm()
         if push_only(m.spring_family[s], self.physics.features.membrane) > 0 and l > L:
@@ -67,7 +67,7 @@ class XPBD:
             u = x12 / l
             # the damper kd as constraint damping (Macklin et al. 2016, eq. 26):
             # gamma = alpha beta / h with alpha = 1/k, beta = kd
-            gamma = self.params.kd[None] / (k * h)
+            gamma = self.params.kd[None] * m.share(s) / (k * h)
             rate = u.dot(h * (v[a] - v[b]) + self.dx[a] - self.dx[b])   # u . (x - x0)
             dl = (-(l - L) - alpha * self.lam[s] - gamma * rate) / ((1.0 + gamma) * (wa + wb) + alpha)
             x[a] += wa * dl * u

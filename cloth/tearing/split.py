@@ -21,6 +21,7 @@ import numpy as np
 import taichi as ti
 
 from ..model import Family
+from ..physics import stiffness_np
 from .base import Change, TearModel
 
 
@@ -50,6 +51,7 @@ class VertexSplit(TearModel):
         self.L[:S] = top.rest_length
         self.alive = np.zeros(self.spring_capacity, bool)
         self.alive[:S] = True
+        self.edge_share = np.ones(self.spring_capacity)     # model.spring_share's mirror
         self.tri = top.triangles.copy()
         self.mass = np.zeros(self.capacity)
         self.mass[:P] = top.mass
@@ -162,12 +164,13 @@ class VertexSplit(TearModel):
         return True
 
     def separate(self, u, groups, x, v, far_side=lambda q: False):
-        """Give each triangle group its own copy of u (u's mass shared equally, velocity
-        copied). A spring goes with the copy whose triangles hold its other end; one whose
-        other end both sides hold (an edge on the new boundary) gets a twin; one held by no
-        triangle (bend, the quad's other diagonal) follows `far_side`, then must stay valid."""
+        """Give each triangle group its own copy of u (velocity copied, u's mass shared as
+        share_mass says). A spring goes with the copy whose triangles hold its other end; one
+        whose other end both sides hold (an edge on the new boundary) gets a twin; one held by
+        no triangle (bend, the quad's other diagonal) follows `far_side`, then must stay valid."""
         groups = groups[: self.capacity - self.count]      # when slots run out, fewer copies
-        share = self.mass[u] / (len(groups) + 1)
+        total = self.mass[u]
+        share = total / (len(groups) + 1)
         self.mass[u] = share
         copies = []
         for group in groups:
@@ -195,6 +198,7 @@ class VertexSplit(TearModel):
                     self.duplicate(s, e, w)
             elif copies and far_side(q):
                 self.repoint(s, e, copies[0])
+        self.share_mass(total, [u, *copies])
         affected = {u, *copies} | stay
         for verts in held:
             affected |= verts
@@ -216,6 +220,23 @@ class VertexSplit(TearModel):
             for code in list(self.adj[u][self.adj[u] >= 0]):
                 if not self.valid(code >> 1):
                     self.cut(code >> 1)
+
+    def share_mass(self, total, pieces):
+        """Split a vertex's mass among its pieces in proportion to the in-plane stiffness each
+        keeps (twins at their half share), so that no piece's k/m, and so its stable step
+        (w = sqrt(k/m)), is worse than the vertex's. Shared equally, with twins at full k, a
+        corner split three times weighed 1/8 with three full springs: w doubled and the
+        cut cloth jittered at 25 m/s on every Euler path."""
+        kfam = self.params.k_family[None].to_numpy()
+        membrane = self.model.features.membrane
+        K = np.zeros(len(pieces))
+        for i, p in enumerate(pieces):
+            codes = self.adj[p][self.adj[p] >= 0] >> 1
+            codes = codes[self.alive[codes] & (self.family[codes] != Family.BEND)]
+            k = stiffness_np(kfam, self.family[codes], self.L[codes], membrane)
+            K[i] = (k * self.edge_share[codes]).sum()
+        K += 0.05 * max(K.mean(), 1e-12)       # a piece with no in-plane spring still weighs
+        self.mass[pieces] = total * K / K.sum()
 
     # ------------------------------------------------------------ mesh queries
     def tris_of(self, u):
@@ -304,6 +325,10 @@ class VertexSplit(TearModel):
             return
         self.springs += 1
         self.ends[d], self.family[d], self.L[d], self.alive[d] = ends, self.family[s], self.L[s], True
+        # each side of the torn edge keeps half of it: k and kd halve, and the particles
+        # along the edge keep the stiffness they had (w = sqrt(k/m) does not grow with a cut)
+        self.edge_share[s] *= 0.5
+        self.edge_share[d] = self.edge_share[s]
         self.add(self.adj, w, 2 * d + e)
 
     def cut(self, s):
@@ -328,6 +353,7 @@ class VertexSplit(TearModel):
         c.spring_L.from_numpy(self.L.astype(real))
         c.spring_family.from_numpy(self.family)
         c.spring_alive.from_numpy(self.alive.astype(np.int32))
+        c.spring_share.from_numpy(self.edge_share.astype(real))
         c.base_color.from_numpy(self.color)
         c.live_particles[None] = self.count
         c.live_springs[None] = self.springs
