@@ -77,10 +77,20 @@ class Physics:
         return fp
 
     @ti.func
+    def spring_k_kd(self, s):
+        """k and kd of listed spring s: its family's rule (physics.spring_stiffness) times its
+        share of a torn edge (model.share)."""
+        m = self.model
+        fam = m.spring_family[s]
+        r = m.share(s)
+        k = spring_stiffness(self.params.k_family[None][fam], fam, m.spring_L[s], self.features.membrane)
+        return r * k, r * self.params.kd[None]
+
+    @ti.func
     def list_springs(self, p, x: ti.template(), v: ti.template()):
         """Springs from p's packed list (-1 ends it), as tearing leaves them."""
         m = self.model
-        xp, vp, kd = x[p], v[p], self.params.kd[None]
+        xp, vp = x[p], v[p]
         fp = ti.zero(xp)
         for k in range(m.max_springs):
             e = m.adj[p, k]
@@ -88,12 +98,9 @@ class Physics:
                 break
             s = e >> 1
             q = m.spring_b[s] if (e & 1) == 0 else m.spring_a[s]
-            L = m.spring_L[s]
-            fam = m.spring_family[s]
-            mem = ti.static(self.features.membrane)
-            ks = spring_stiffness(self.params.k_family[None][fam], fam, L, mem)
-            r = m.share(s)
-            fp += spring_force(xp, x[q], vp, v[q], r * ks, r * kd, L, push_only(fam, mem))
+            ks, kd = self.spring_k_kd(s)
+            fp += spring_force(xp, x[q], vp, v[q], ks, kd, m.spring_L[s],
+                               push_only(m.spring_family[s], self.features.membrane))
         return fp
 
     @ti.func

@@ -176,14 +176,9 @@ def test_a_cut_does_not_make_the_cloth_jitter():
     for _ in range(5):
         c.step()
     before = in_plane_k_over_m(c).max()
-    x = c.positions().astype(float)
-    a, b, _, fam, alive = c.springs()
-    mid = 0.5 * (x[a] + x[b])
-    hit = x[c.particle_at(0.5, 0.5)]
-    near = np.nonzero(alive & (fam != 2) & (np.linalg.norm(mid - hit, axis=1) <= 0.08))[0]
-    change = c.tearing.cut_springs(near[np.argsort(np.linalg.norm(mid[near] - hit, axis=1))])
-    c.notify_model_changed(change)
-    assert change.breaks >= 20 and len(change.splits) >= 20
+    centre = c.positions()[c.particle_at(0.5, 0.5)].astype(float)
+    broken = c.cut(centre + (0.0, 0.0, 2.0), (0.0, 0.0, -1.0), 0.08)    # the app's cut tool
+    assert broken >= 20 and c.live_particles[None] >= c.particle_count + 20
     # within the little mass a piece with no in-plane spring keeps (split.share_mass)
     assert in_plane_k_over_m(c).max() <= before * 1.05
     for _ in range(2):

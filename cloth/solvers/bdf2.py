@@ -30,7 +30,7 @@ frequencies a little (its amplification factor stays below 1).
 import taichi as ti
 
 from .implicit_euler import ImplicitEuler
-from ..physics import push_only, spring_stiffness
+from ..physics import push_only
 
 
 @ti.data_oriented
@@ -85,8 +85,7 @@ class BDF2(ImplicitEuler):
         x = ti.static(self.state.x)
         s = e >> 1
         L = m.spring_L[s]
-        k = spring_stiffness(self.params.k_family[None][m.spring_family[s]], m.spring_family[s], L,
-                             self.physics.features.membrane) * m.share(s)
+        k = self.physics.spring_k_kd(s)[0]
         l = (x[p] - x[q]).norm()
         g = l * 0.0
         if l > 1e-12:

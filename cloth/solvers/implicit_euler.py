@@ -18,7 +18,7 @@ A = M - h dF/dv - h^2 dF/dx symmetric positive definite. Drag and wind are taken
 """
 import taichi as ti
 
-from ..physics import push_only, spring_stiffness
+from ..physics import push_only
 
 BLOCK = 256        # particles per partial sum: reductions in a fixed order, so runs are identical
 
@@ -54,8 +54,7 @@ class ImplicitEuler:
         s = e >> 1
         q = m.spring_b[s] if (e & 1) == 0 else m.spring_a[s]
         L = m.spring_L[s]
-        k = spring_stiffness(self.params.k_family[None][m.spring_family[s]], m.spring_family[s], L,
-                             self.physics.features.membrane) * m.share(s)
+        k, kd = self.physics.spring_k_kd(s)
         x12 = x[p] - x[q]
         l = x12.norm()
         u = ti.zero(x12)
@@ -66,7 +65,7 @@ class ImplicitEuler:
         on = 1.0 - push_only(m.spring_family[s], self.physics.features.membrane) * ti.select(l > L, 1.0, 0.0)
         h = self.step_scale()
         k1, k2 = on * k * (1.0 - g), on * k * g
-        return q, u, on * h * self.params.kd[None] * m.share(s) + h * h * k1, h * h * k2, k1, k2
+        return q, u, on * h * kd + h * h * k1, h * h * k2, k1, k2
 
     @ti.func
     def drag_block(self, p, d):

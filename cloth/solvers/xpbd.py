@@ -15,7 +15,7 @@ force (N), which tearing reads.
 import taichi as ti
 
 from ..model import Family
-from ..physics import push_only, spring_stiffness
+from ..physics import push_only
 
 
 @ti.data_oriented
@@ -56,8 +56,7 @@ class XPBD:
         a, b = m.spring_a[s], m.spring_b[s]
         wa, wb = self.hand.inv_mass(m.w, a), self.hand.inv_mass(m.w, b)
         L = m.spring_L[s]
-        k = spring_stiffness(self.params.k_family[None][m.spring_family[s]], m.spring_family[s], L,
-                             self.physics.features.membrane) * m.share(s)
+        k, kd = self.physics.spring_k_kd(s)
         x12 = x[a] - x[b]
         l = x12.norm()
         if push_only(m.spring_family[s], self.physics.features.membrane) > 0 and l > L:
@@ -67,7 +66,7 @@ class XPBD:
             u = x12 / l
             # the damper kd as constraint damping (Macklin et al. 2016, eq. 26):
             # gamma = alpha beta / h with alpha = 1/k, beta = kd
-            gamma = self.params.kd[None] * m.share(s) / (k * h)
+            gamma = kd / (k * h)
             rate = u.dot(h * (v[a] - v[b]) + self.dx[a] - self.dx[b])   # u . (x - x0)
             dl = (-(l - L) - alpha * self.lam[s] - gamma * rate) / ((1.0 + gamma) * (wa + wb) + alpha)
             x[a] += wa * dl * u

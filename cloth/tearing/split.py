@@ -170,13 +170,11 @@ class VertexSplit(TearModel):
         no triangle (bend, the quad's other diagonal) follows `far_side`, then must stay valid."""
         groups = groups[: self.capacity - self.count]      # when slots run out, fewer copies
         total = self.mass[u]
-        share = total / (len(groups) + 1)
-        self.mass[u] = share
         copies = []
         for group in groups:
             w = self.count
             self.count += 1
-            x[w], v[w], self.mass[w], self.color[w] = x[u], v[u], share, self.color[u]
+            x[w], v[w], self.color[w] = x[u], v[u], self.color[u]
             self.splits.append((u, w))
             for t in group:
                 self.tri[t][self.tri[t] == u] = w
@@ -225,9 +223,10 @@ class VertexSplit(TearModel):
         """Split a vertex's mass among its pieces in proportion to the in-plane stiffness each
         keeps (twins at their half share), so that no piece's k/m, and so its stable step
         (w = sqrt(k/m)), is worse than the vertex's. Shared equally, with twins at full k, a
-        corner split three times weighed 1/8 with three full springs: w doubled and the
-        cut cloth jittered at 25 m/s on every Euler path."""
-        kfam = self.params.k_family[None].to_numpy()
+        corner split three times weighed 1/8 with three full springs: w doubled, past the
+        scene's step, and a cut cloth jittered on every Euler path."""
+        sc = self.params.scene
+        kfam = (sc.ks, sc.ks_shear, sc.ks_bend)
         membrane = self.model.features.membrane
         K = np.zeros(len(pieces))
         for i, p in enumerate(pieces):
