@@ -20,7 +20,12 @@ def init(arch="auto", log=sys.stderr, **kw):
     for a in want:
         try:
             with contextlib.redirect_stdout(io.StringIO()):
-                ti.init(arch=a, enable_fallback=False, log_level=ti.WARN, **kw)
+                # cfg_optimization: Taichi's own store forwarding over a kernel's control-flow
+                # graph grows faster than linearly with a kernel's size and made most of a
+                # whole-frame kernel's compile time (tear scene: 32 s -> 12 s without it);
+                # LLVM does the same forwarding after it, so frame times do not change
+                ti.init(arch=a, enable_fallback=False, log_level=ti.WARN,
+                        **{"cfg_optimization": False, **kw})
             name = ti.lang.impl.current_cfg().arch.name
             print(f"taichi: arch={name}", file=log)
             return name
