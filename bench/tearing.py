@@ -1,6 +1,11 @@
 """What tearing costs, measured in one process (python -m bench.tearing):
 1. a frame with tearing off against tearing on with nothing tearing (hanging, n = 64);
-2. the frames of the tear scene's scripted rip: the slowest ones, with how many breaks."""
+2. the frames of the tear scene's scripted rip: the slowest ones, with how many breaks.
+
+python -m bench.tearing --rip 128 [--step]: the tear scene at n x n (substeps raised as
+--set n does), its scripted rip on the fast path (the SIMD lanes) and, with --step, on the
+step-by-step path: the median and slowest simulation time of the rip's frames (t = 0.3 to
+1.8 s, kernels warm), and the torn length (breaks x spacing) at its end."""
 import dataclasses
 import statistics
 import time
@@ -47,6 +52,50 @@ def main(frames=40, rounds=3):
           f"a substep); total {c.tearing.breaks} breaks, {c.live_particles[None]} particles")
 
 
+RIP = (0.3, 1.8)        # the tear scene's drag: grab at 0.3 s, let go at 1.8 s
+
+
+def rip(n, lanes=True):
+    """The tear scene's rip at n x n: (frame times over RIP in ms, breaks, torn length m, path)."""
+    from cloth.stability import fit_substeps
+    sc, note = fit_substeps(scenes.load("tear").with_overrides([f"n={n}"]), ["n"])
+    c = Cloth(sc, lanes=lanes)
+    script = DragScript(c, sc.drags)
+    times = []
+    while c.time < RIP[1] + 1.5 * sc.frame_time:
+        script.before_frame()
+        t0 = time.perf_counter()
+        c.step()
+        ti.sync()
+        if RIP[0] <= c.time <= RIP[1] + 1e-9:
+            times.append(1e3 * (time.perf_counter() - t0))
+    spacing = sc.size / (n - 1)
+    out = times, c.tearing.breaks, c.tearing.breaks * spacing, c.path(), sc.substeps
+    c.close()
+    return out
+
+
+def rip_table(n, step):
+    for lanes in ((True, False) if step else (True,)):
+        times, breaks, length, path, substeps = rip(n, lanes)
+        print(f"tear {n}x{n}, {substeps} substeps, {path}: rip frames (t = {RIP[0]}-{RIP[1]} s, "
+              f"{len(times)}) median {statistics.median(times):.1f} ms, slowest "
+              f"{max(times):.1f} ms; {breaks} breaks, torn length {length:.2f} m", flush=True)
+
+
+def cli(argv):
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m bench.tearing", description=__doc__.splitlines()[0])
+    ap.add_argument("--rip", type=int, metavar="N", help="the tear scene's rip at N x N only")
+    ap.add_argument("--step", action="store_true", help="with --rip: the step-by-step path too")
+    a = ap.parse_args(argv)
+    if a.rip:
+        rip_table(a.rip, a.step)
+    else:
+        main()
+
+
 if __name__ == "__main__":
+    import sys
     from .common import run_tool
-    run_tool(main)
+    run_tool(lambda: cli(sys.argv[1:]))

@@ -147,14 +147,20 @@ def sphere_contact(x0, x1, x2, v0, v1, v2, moving, ctr, rad, mu):
 
 
 @ti.func
+def wind_coefficient(nx, ny, nz, v0, v1, v2, wind, wc):
+    """Wind on the surface normal (seed eq. 3): F = wc (n . (W - v)) A n, as the coefficient c
+    of F = c (nx, ny, nz), where (nx, ny, nz) is A n (a third of the area-weighted normal of the
+    particle's triangles). Componentwise, for one particle or SIMD lanes."""
+    a2 = nx * nx + ny * ny + nz * nz
+    rate = (wind[0] - v0) * nx + (wind[1] - v1) * ny + (wind[2] - v2) * nz
+    return ti.select(a2 > EPS * EPS, wc * rate * ti.rsqrt(ti.max(a2, EPS * EPS)), 0.0)
+
+
+@ti.func
 def wind_force(area_normal, v, wind, wc):
-    """Wind on the surface normal (seed eq. 3): F = wc (n . (W - v)) A n, where area_normal
-    is A n (a third of the area-weighted normal of the particle's triangles)."""
-    a = area_normal.norm()
-    f = ti.zero(v)
-    if a > EPS:
-        f = wc * (wind - v).dot(area_normal) / a * area_normal
-    return f
+    """Wind on the surface normal (seed eq. 3): F = wc (n . (W - v)) A n, as a vector."""
+    n = area_normal
+    return wind_coefficient(n[0], n[1], n[2], v[0], v[1], v[2], wind, wc) * n
 
 
 @ti.func

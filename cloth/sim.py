@@ -43,9 +43,11 @@ class Unstable(RuntimeError):
 
 class Cloth:
     """A cloth built from a scene (or any Topology). `interactive`: compile wind and tearing
-    so the app's sliders can switch them on."""
+    so the app's sliders can switch them on. `lanes=False` keeps an Euler grid off the SIMD
+    lanes (solvers/lanes.py), on the step-by-step path: the reference the benchmarks and tests
+    compare the lanes with."""
 
-    def __init__(self, scene, topology=None, real=ti.f32, seed=0, interactive=False):
+    def __init__(self, scene, topology=None, real=ti.f32, seed=0, interactive=False, lanes=True):
         self.scene, self.real, self.interactive = scene, real, interactive
         top = topology if topology is not None else grid_mod.grid(scene, np.random.default_rng(seed))
         self.top = top
@@ -60,6 +62,7 @@ class Cloth:
         self.live = LiveParams(real, g)
         self.hand = Hand(cap, real, g)
         self.physics = Physics(self.model, self.state, self.live, self.hand, g)
+        self.physics.allow_lanes = lanes
         self.views = Views(self.model, self.state, self.model.grid_stencil, g)
         self._solvers = {}
         self._make_solver(scene.integrator, g)
@@ -127,11 +130,12 @@ class Cloth:
         self.live.scene = None
         self.set_params(self.scene)
         self.frame, self.time, self.topology_version = 0, 0.0, 0
-        for s in self._solvers.values():
-            if hasattr(s, "restart"):
-                s.restart()
         if self.tearing is not None:
             self.tearing.reset()
+        for s in self._solvers.values():
+            for what in ("reset", "restart"):
+                if hasattr(s, what):
+                    getattr(s, what)()
 
     def set_params(self, sc):
         """Take a scene's live values (no recompilation); a new integrator takes over at the
@@ -165,21 +169,26 @@ class Cloth:
         """One substep: the passes of cloth/passes.py (integrate, limit strain, correct
         velocities, collide, find tears), then the tear model's edit if a spring broke."""
         f, prm = self.features, self.live
-        if f.wind and prm.wind_blows:
-            self.physics.compute_normals()
         sweeps = prm.scene.strain_iters if f.strain_limit else 0
         n = self.solver.substep(s, sweeps, self.tear_active())
         if n:
-            change = self.tearing.apply(n)
-            if change is not None:
-                self.notify_model_changed(change)
+            self.tear_now(n)
+
+    def tear_now(self, n):
+        """The tear model's edit for n candidates, and the news of it; the Change or None."""
+        change = self.tearing.apply(n)
+        if change is not None:
+            self.notify_model_changed(change)
+        return change
 
     def step(self):
         """Advance one frame (substeps x dt). Raises Unstable in the frame the state turns
-        non-finite."""
+        non-finite. Wind takes the cloth's normals at the frame's start (seed eq. 3)."""
         sc = self.live.scene
         solver = self.solver
-        if not solver_step_frame(solver, sc.substeps):
+        if self.features.wind and self.live.wind_blows:
+            self.physics.compute_normals()
+        if not solver_step_frame(solver, sc.substeps, self.tear_active(), self.tear_now):
             moving = self.hand.start_frame() is not None
             for s in range(sc.substeps):
                 if moving:
@@ -372,8 +381,8 @@ class Cloth:
         self.views.update_render(strain_colors, tear_strain)
 
 
-def solver_step_frame(solver, substeps):
-    return hasattr(solver, "step_frame") and solver.step_frame(substeps)
+def solver_step_frame(solver, substeps, tear, on_tear):
+    return hasattr(solver, "step_frame") and solver.step_frame(substeps, tear, on_tear)
 
 
 def _bytes(dtype):

@@ -10,7 +10,8 @@ import taichi as ti
 
 import scenes
 from cloth import Cloth, Sphere, stability
-from helpers import small
+from cloth.script import DragScript
+from helpers import mesh_problems, small
 
 
 def both(sc, real=ti.f64):
@@ -106,3 +107,43 @@ def test_a_grid_without_spring_lists_reports_the_same_stats():
         assert sa[key] == pytest.approx(sb[key], abs=1e-5)
     for key in ("kinetic_energy", "potential_energy"):
         assert sa[key] == pytest.approx(sb[key], rel=1e-4)
+
+
+def pulled(tear_strain):
+    """The tear scene at 32 x 32 in float64 with its scripted pull: the lanes (the default)
+    and the step-by-step path (lanes=False), frame by frame."""
+    sc = dataclasses.replace(scenes.load("tear"), tear_strain=tear_strain).validate()
+    a, b = Cloth(sc, real=ti.f64), Cloth(sc, real=ti.f64, lanes=False)
+    assert a.path().startswith("lanes") and b.path() == "step by step"
+    return sc, a, b, DragScript(a, sc.drags), DragScript(b, sc.drags)
+
+
+def test_provot_on_the_lanes_is_the_step_paths_limit():
+    # the hand pulls past what the limit can hold (pins above, the hand below): Provot's
+    # sweeps act every substep from frame 26 on; the lanes visit the springs in the step path's
+    # colours and order, so the two stay together to round-off amplified by the pull
+    sc, a, b, da, db = pulled(0.0)
+    strain = []
+    for _ in range(45):
+        for c, d in ((a, da), (b, db)):
+            d.before_frame()
+            c.step()
+        assert np.abs(a.positions() - b.positions()).max() < 1e-5
+        strain.append((a.stats()["max_strain"], b.stats()["max_strain"]))
+    assert max(s for s, _ in strain) > 0.25            # the limit was working (0.1 asked)
+    assert all(abs(s - t) < 1e-6 for s, t in strain)
+
+
+def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path():
+    # after the first tear the two part ways (the split's extra springs are visited after the
+    # grid's, not in their colour) and tearing is chaotic; what the lanes must not do is tear
+    # less: the torn length at least 80 % of the step path's, the mesh whole, nothing jitters
+    sc, a, b, da, db = pulled(scenes.load("tear").tear_strain)
+    for _ in range(110):
+        for c, d in ((a, da), (b, db)):
+            d.before_frame()
+            c.step()
+    ta, tb = a.stats()["torn"], b.stats()["torn"]
+    assert tb > 20 and ta >= 0.8 * tb
+    assert mesh_problems(a) == []
+    assert np.isfinite(a.positions()).all() and np.abs(a.velocities()).max() < 20.0

@@ -3,11 +3,14 @@ serves both; the live parameter `explicit` picks the update, so the panel switch
 them without compiling anything.
 
 Three forms of the same passes, picked once at build:
+- lanes (solvers/lanes.py): on the CPU, a grid W particles at a time (SIMD), with Provot's
+  limit, tearing, wind, the hand and ground and sphere contacts;
+- one pass (`advance`): where no constraint joins particles (no Provot, tearing or wind) and
+  lanes do not apply (a GPU, box colliders), forces, integration and collisions per particle
+  from one buffer into another;
 - step by step (`force_substep`): forces into a buffer, integration, then the shared
-  constraint passes (Provot, collisions, the tear check), all in one kernel launch;
-- one pass (`advance`): where no constraint joins particles (no Provot, tearing or wind),
-  forces, integration and collisions per particle from one buffer into another;
-- lanes (solvers/lanes.py): `advance` W particles at a time on the CPU (SIMD).
+  constraint passes (Provot, collisions, the tear check), all in one kernel launch: any
+  topology, any backend, every collider.
 """
 import taichi as ti
 
@@ -28,13 +31,13 @@ class Euler:
         # and without constraints between particles a substep is one pass (advance).
         self.stencil = m.grid_stencil if not f.tearing else None
         self.fused = not (f.strain_limit or f.tearing or f.wind)
-        self.f = None if self.fused else g.vector(3, m.real, m.capacity)   # forces (N)
-        # On the CPU the fused substep of an untearable grid runs W particles an iteration;
-        # box colliders need the swept test and stay on the scalar path.
+        # On the CPU a grid runs W particles an iteration (lanes); box colliders need the
+        # swept test and stay on the scalar paths.
         arch = ti.lang.impl.current_cfg().arch
-        width = (lane_width(arch, m.real, m.n) if self.fused and self.stencil and not f.boxes
-                 else None)
-        self.lanes = Lanes(physics, self.stencil, width, g) if width else None
+        width = (lane_width(arch, m.real, m.n)
+                 if m.grid_stencil and not f.boxes and getattr(physics, "allow_lanes", True) else None)
+        self.lanes = Lanes(physics, m.grid_stencil, width, g) if width else None
+        self.f = None if self.fused or self.lanes else g.vector(3, m.real, m.capacity)  # forces (N)
         # the second state buffer of `advance`; with lanes only a grabbed frame needs it
         self.x_b = self.v_b = None
         self.groups = []                # fields made after the cloth's (Cloth.close frees them)
@@ -58,18 +61,40 @@ class Euler:
             return f"lanes x{self.lanes.W}" + (" serial" if self.lanes.serial else "")
         return "one pass" if self.fused else "step by step"
 
+    def reset(self):
+        """The topology as built again (Cloth.reset)."""
+        if self.lanes is not None:
+            self.lanes.reset()
+
+    def notify_model_changed(self, change):
+        """A tear changed the topology: the lanes' masks and extras follow."""
+        if self.lanes is not None and self.lanes.constrained:
+            self.lanes.sync(change)
+
     # ---------------------------------------------------------------- stepping
-    def step_frame(self, substeps):
-        """A whole frame on the lanes, when nothing is held (else False: substep by substep)."""
-        if self.lanes is None or self.hand.holding:
-            return False
+    def step_frame(self, substeps, tear, on_tear):
+        """A whole frame on the lanes (False where there are none: substep by substep).
+        `tear`: a spring may break; on_tear(n) applies the tear model to n candidates (the
+        lanes stop after the substep that found them, and go on from the next)."""
         ln = self.lanes
+        if ln is None:
+            return False
+        f, prm = self.features, self.params
+        wind = bool(f.wind and prm.wind_blows)
+        sweeps = prm.scene.strain_iters if f.strain_limit else 0
+        tear = bool(tear and ln.tearing)
+        hand = self.hand.start_frame()
         ln.gather(0)
-        if ln.serial:
-            ln.advance_lanes_frame(substeps)
-        else:
-            for s in range(substeps):
-                ln.advance_lanes(s % 2)
+        s = 0
+        while s < substeps:
+            found = ln.run(s, substeps, hand, wind, sweeps, tear)
+            if found < 0:
+                break
+            b = (found + 1) % 2          # the state after the substep that found tears
+            ln.scatter(b)
+            on_tear(self.physics.tears.n_cand[None])    # notifies: the lanes sync
+            ln.gather(b)
+            s = found + 1
         ln.scatter(substeps % 2)
         return True
 

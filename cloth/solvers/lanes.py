@@ -1,29 +1,52 @@
-"""The one-pass substep of an untearable grid, W particles at a time (SIMD lanes on the CPU).
+"""Symplectic (or explicit) Euler on a grid, W particles at a time (SIMD lanes on the CPU), with
+the constraints and tears of the step-by-step path: the same passes, in a faster form.
 
 Taichi's CPU backend compiles one particle per loop iteration and does not vectorise across
 iterations, but it does turn arithmetic on a W-wide ti.Vector into W-wide SIMD instructions
 (LLVM's SLP vectoriser). So here a loop iteration holds a whole "chunk": lane l of chunk
-(ib, j) is grid particle (l*R + ib, j), R = ceil(n / W) rows per lane. With rows striped that
-way, every spring of the grid stencil (di, dj) joins lane l of a chunk to lane l of chunk
-(ib + di, j + dj): whole vectors, no shuffles. Only where ib + di leaves [0, R) does the
-neighbour sit in the next lane; two ghost chunks above and below (the stencil reaches two rows)
-hold those, shifted by one lane, copied in a pass after each substep. Lanes whose neighbour row
+(ib, j) is grid particle (l*R + ib, j), R = ceil(n / W) rows per lane (rounded up to even). With
+rows striped that way, every spring of the grid stencil (di, dj) joins lane l of a chunk to lane
+l of chunk (ib + di, j + dj): whole vectors, no shuffles. Only where ib + di leaves [0, R) does
+the neighbour sit in the next lane; two ghost chunks above and below (the stencil reaches two
+rows) hold those, shifted by one lane, copied in a pass of their own. Lanes whose neighbour row
 lies outside the grid, and columns past its edges, are masked (multiplied by 0), not branched
 on, so the loop body stays one block that LLVM can vectorise.
 
-State: component-wise (SoA) fields, each a W-vector per chunk, two buffers (ping-pong), so
-each substep reads one and writes the other and thread order cannot matter (as in
-Euler.advance, whose physics this is, lane by lane). Between frames the state lives in the
-State's ordinary fields; a frame gathers it in and scatters it back (two light passes).
+A substep, in the order of cloth/passes.py:
+  integrate   forces (seed eq. 3, 4) and the Euler update per chunk, the hand's particles set
+              on its goal, ground and sphere contacts; each stencil spring multiplied by its
+              alive mask (0 once a tear cut it);
+  extras      split copies made by tears live outside the grid ("extras"), and so do the springs
+              a split re-pointed or duplicated: a scalar pass adds their forces (as the impulses
+              they give under the Euler update) and moves the extras;
+  limit       Provot's limit (Provot 1995), Gauss-Seidel over the springs in the step-by-step
+              path's colours and order (cloth/grid.py: each in-plane direction split by the
+              parity of a row or column), a whole chunk of lanes at a time: a spring longer than
+              (1 + limit) L moves both ends back, split by inverse mass, position and velocity
+              (v += dx / h); a lane's last row writes its far end into the next lane's first
+              row, one lane on. Then the extras' springs, edge by edge. Only chunks whose
+              springs are predicted (x + h v) to come within 2 % of the limit are visited (the
+              others are slack, to first order: a pull on the cloth matches the step-by-step
+              path to 1e-7 m in float64, tests/test_lanes.py), only their columns' ghosts are
+              copied again, and a substep with none skips the colours;
+  tears       the same chunks' springs over tear_strain after the limit, and the extras', into
+              the tear model's candidates; the frame stops there, the tear model edits the
+              topology (Cloth.step), the masks and extras are brought up to date, and the frame
+              goes on from the next substep.
+Thread order cannot matter: a substep reads one state buffer and writes the other, and the
+limit's colours share no particle. A cloth up to PARALLEL_MIN_LANES particles runs a frame as
+one serial kernel (a parallel launch costs more than the work); larger ones launch a substep.
 """
 import numpy as np
 import taichi as ti
 
-from ..physics import (drag_coefficient, euler_update, ground_contact, sphere_contact,
-                       push_only, spring_coefficient, spring_stiffness)
+from ..model import Family
+from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
+                       sphere_contact, spring_coefficient, spring_stiffness, wind_coefficient)
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
 X, Y, Z, VX, VY, VZ = range(6)
+LIMIT_MARGIN = 0.02    # chunks whose predicted strain comes within this of a threshold are visited
 
 
 def lane_width(arch, real, n):
@@ -42,26 +65,83 @@ class Lanes:
     def __init__(self, physics, stencil, width, g):
         self.physics, self.stencil = physics, stencil
         self.model, self.state, self.params = physics.model, physics.state, physics.params
-        self.features = physics.features
-        n, W = self.model.n, width
+        self.hand = physics.hand
+        f = self.features = physics.features
+        m = self.model
+        n, W = m.n, width
         R = -(-n // W)
+        R += R % 2                      # even: chunk colours (ib mod 2) agree across lanes
         self.n, self.W, self.R = n, W, R
-        real = self.model.real
-        self.real = real
-        self.serial = self.model.loops.lanes
+        real = self.real = m.real
+        self.serial = m.loops.lanes
+        self.provot = f.strain_limit
+        self.tearing = f.tearing
+        self.constrained = f.strain_limit or f.tearing
+        self.P0 = m.particle_count      # grid particles; slots from P0 on are extras
+        G2 = 2 * GHOST
         # s[buffer, component, GHOST + ib, GHOST + j]: x, y, z, vx, vy, vz of lane chunks
-        self.s = g.vector(W, real, (2, 6, R + 2 * GHOST, n + 2 * GHOST))
-        self.w = g.vector(W, real, (R, n))       # inverse mass; 0 pinned or padding
+        self.s = g.vector(W, real, (2, 6, R + G2, n + G2))
+        self.w = g.vector(W, real, (R + G2, n + G2))    # inverse mass (ghosted); 0 pinned, held
         self.m = g.vector(W, real, (R, n))
+        self.held = g.vector(W, real, (R, n))            # 1 where the hand holds the particle
+        self.off = g.vector(W, real, (3, R, n))          # its offset from the hand's goal (m)
+        if f.wind:
+            self.nrm = g.vector(W, real, (3, R, n))      # area normals, taken at the frame's start
         # inside[GHOST + d, ib]: 1 in lane l if row l*R + ib + d lies in the grid, else 0
         rows = np.arange(W)[None, :] * R + np.arange(R)[:, None]
         d = np.arange(-GHOST, GHOST + 1)[:, None, None]
         self.inside = g.vector(W, real, (2 * GHOST + 1, R))
-        self._inside = ((rows + d >= 0) & (rows + d < n)).astype(self.model.np_real)
+        self._inside = ((rows + d >= 0) & (rows + d < n)).astype(m.np_real)
+        self.forward = [k for k, o in enumerate(stencil)
+                        if o[2] != Family.BEND and (o[0] > 0 or (o[0] == 0 and o[1] > 0))]
+        # Provot's colours in cloth/grid.py's order: (stencil slot, parity axis)
+        slot = {(o[0], o[1]): k for k, o in enumerate(stencil) if o[2] != Family.BEND}
+        self.limit_order = [(slot[d], ax) for d, ax in (((1, 0), 0), ((0, 1), 1), ((1, 1), 0),
+                                                         ((1, -1), 0)) if d in slot]
+        if self.constrained:
+            O = len(stencil)
+            self.alive = g.vector(W, real, (O, R, n))    # 1 while the stencil spring is uncut
+            self.flag = g.field(ti.i32, (R, n))          # 1: near a threshold, visit it
+            self.n_flag = g.field(ti.i32, ())            # flagged chunks this substep
+            self.col_flag = g.field(ti.i32, n)           # 1: column j holds one (or was moved)
+            E = max(1, m.capacity - self.P0)
+            self.ex_x = g.vector(3, real, (2, E))        # the extras' state
+            self.ex_v = g.vector(3, real, (2, E))
+            self.ex_f = g.vector(3, real, E)             # their spring forces this substep
+            self.ex_springs = g.field(ti.i32, max(1, m.spring_capacity))   # springs off the lanes
+            self.n_ex = g.field(ti.i32, ())
+            self.spring_of = g.field(ti.i32, (max(1, len(self.forward)), self.P0))
+            self.found = g.field(ti.i32, ())
+        self.extra_springs = []         # python mirror of ex_springs
+        self.extra_set = set()
 
     def ready(self):
-        """After the fields exist: the lane masks."""
+        """After the fields exist: lane masks, the spring table, every stencil spring alive."""
         self.inside.from_numpy(self._inside)
+        if self.constrained:
+            self.reset()
+
+    def reset(self):
+        """The topology as built: every stencil spring alive, no extras."""
+        if not self.constrained:
+            return
+        self.alive.fill(1.0)
+        self.extra_springs, self.extra_set = [], set()
+        self.n_ex[None] = 0
+        top, n = self.model.top, self.n
+        a, b = top.springs[:, 0], top.springs[:, 1]
+        self.orig = top.springs.copy()
+        d = np.stack([b // n - a // n, b % n - a % n], 1)
+        index = {(o[0], o[1]): k for k, o in enumerate(self.stencil)}
+        self.slot_a = np.array([index[(int(x), int(y))] for x, y in d], np.int32)
+        self.slot_b = np.array([index[(-int(x), -int(y))] for x, y in d], np.int32)
+        table = np.full((max(1, len(self.forward)), self.P0), -1, np.int32)
+        for r, k in enumerate(self.forward):
+            sel = self.slot_a == k
+            table[r, a[sel]] = np.nonzero(sel)[0]
+            sel = self.slot_b == k
+            table[r, b[sel]] = np.nonzero(sel)[0]
+        self.spring_of.from_numpy(table)
 
     # ---- layout
     @ti.func
@@ -73,31 +153,72 @@ class Lanes:
             p = i * self.n + j
         return p
 
+    @ti.func
+    def lane_of(self, p):
+        """(GHOST + ib, GHOST + j, l) of grid particle p."""
+        i, j = p // self.n, p % self.n
+        l = i // self.R
+        return i - l * self.R + GHOST, j + GHOST, l
+
+    @ti.func
+    def get(self, b, p):
+        """x, v of particle p (grid or extra) in buffer b."""
+        x, v = ti.Vector.zero(self.real, 3), ti.Vector.zero(self.real, 3)
+        if p < self.P0:
+            gi, gj, l = self.lane_of(p)
+            for k in ti.static(range(3)):
+                x[k] = self.s[b, k, gi, gj][l]
+                v[k] = self.s[b, 3 + k, gi, gj][l]
+        else:
+            x, v = self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0]
+        return x, v
+
+    @ti.func
+    def put(self, b, p, x, v):
+        if p < self.P0:
+            gi, gj, l = self.lane_of(p)
+            for k in ti.static(range(3)):
+                self.s[b, k, gi, gj][l] = x[k]
+                self.s[b, 3 + k, gi, gj][l] = v[k]
+        else:
+            self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = x, v
+
     @ti.kernel
     def gather(self, b: ti.i32):
-        """State fields -> lane buffer b (ghosts included), masses and inverse masses."""
-        m, st, hand = self.model, self.state, self.physics.hand
+        """State, masses, the hand and normals -> the lanes (ghosts included) and the extras."""
+        m, st, hand = self.model, self.state, self.hand
         ti.loop_config(serialize=self.serial)
-        for g, j in ti.ndrange(self.R + 2 * GHOST, self.n):
-            ib = g - GHOST
+        for gr, j in ti.ndrange(self.R + 2 * GHOST, self.n):
+            ib = gr - GHOST
             for l in ti.static(range(self.W)):
                 # a ghost row belongs to the neighbouring lane: i = l*R + ib covers it
                 i = l * self.R + ib
                 if 0 <= i < self.n:
                     p = i * self.n + j
                     for k in ti.static(range(3)):
-                        self.s[b, k, g, j + GHOST][l] = st.x[p][k]
-                        self.s[b, 3 + k, g, j + GHOST][l] = st.v[p][k]
+                        self.s[b, k, gr, j + GHOST][l] = st.x[p][k]
+                        self.s[b, 3 + k, gr, j + GHOST][l] = st.v[p][k]
+                    self.w[gr, j + GHOST][l] = hand.inv_mass(m.w, p)
                     if 0 <= ib < self.R:
-                        self.w[ib, j][l] = hand.inv_mass(m.w, p)
                         self.m[ib, j][l] = m.m[p]
-                elif 0 <= ib < self.R:
-                    self.w[ib, j][l] = 0.0
-                    self.m[ib, j][l] = 0.0
+                        self.held[ib, j][l] = ti.cast(hand.held[p] != 0, self.real)
+                        for k in ti.static(range(3)):
+                            self.off[k, ib, j][l] = hand.offset[p][k]
+                            if ti.static(self.features.wind):
+                                self.nrm[k, ib, j][l] = st.normal[p][k]
+                else:
+                    self.w[gr, j + GHOST][l] = 0.0
+                    if 0 <= ib < self.R:
+                        self.m[ib, j][l] = 0.0
+                        self.held[ib, j][l] = 0.0
+        if ti.static(self.constrained):
+            ti.loop_config(serialize=True)
+            for p in range(self.P0, m.live_particles[None]):
+                self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = st.x[p], st.v[p]
 
     @ti.kernel
     def scatter(self, b: ti.i32):
-        """Lane buffer b -> the State's x and v."""
+        """Lane buffer b and the extras -> the State's x and v."""
         st = self.state
         ti.loop_config(serialize=self.serial)
         for ib, j in ti.ndrange(self.R, self.n):
@@ -107,45 +228,127 @@ class Lanes:
                     for k in ti.static(range(3)):
                         st.x[p][k] = self.s[b, k, ib + GHOST, j + GHOST][l]
                         st.v[p][k] = self.s[b, 3 + k, ib + GHOST, j + GHOST][l]
+        if ti.static(self.constrained):
+            ti.loop_config(serialize=True)
+            for p in range(self.P0, self.model.live_particles[None]):
+                st.x[p], st.v[p] = self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0]
 
-    # ---- the substep
+    # ---- running substeps
+    def run(self, start, substeps, hand, wind, sweeps, tear):
+        """Substeps start .. substeps-1 from buffer start % 2; returns the substep after which
+        tear candidates wait (its state in buffer (s + 1) % 2), or -1 at the frame's end."""
+        a, b = hand if hand is not None else (np.zeros(3), np.zeros(3))
+        a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+        moving = int(hand is not None)
+        if self.serial:
+            return self.frame(start, substeps, a, b, moving, wind, sweeps, tear)
+        for s in range(start, substeps):
+            if self.one_substep(s, substeps, a, b, moving, wind, sweeps, tear):
+                return s
+        return -1
+
     @ti.kernel
-    def advance_lanes(self, src: ti.i32):
-        """One substep, W particles an iteration; reads buffer src, writes 1 - src."""
+    def frame(self, start: ti.i32, substeps: ti.i32, a: ti.types.vector(3, ti.f64),
+              b: ti.types.vector(3, ti.f64), moving: ti.i32, wind: ti.template(),
+              sweeps: ti.template(), tear: ti.template()) -> ti.i32:
+        """Substeps of a frame in one serial kernel, for cloths so small that a parallel launch
+        a substep would cost more than the work; stops after a substep that found tears."""
+        s, found = start, -1
+        while s < substeps and found < 0:
+            self.substep(s, substeps, a, b, moving, wind, sweeps, tear, False)
+            if ti.static(tear):
+                if self.found[None] > 0:
+                    found = s
+            s += 1
+        return found
+
+    @ti.kernel
+    def one_substep(self, s: ti.i32, substeps: ti.i32, a: ti.types.vector(3, ti.f64),
+                    b: ti.types.vector(3, ti.f64), moving: ti.i32, wind: ti.template(),
+                    sweeps: ti.template(), tear: ti.template()) -> ti.i32:
+        """One substep with parallel loops over the chunks (large cloths); 1 if tears wait."""
+        self.substep(s, substeps, a, b, moving, wind, sweeps, tear, True)
+        r = 0
+        if ti.static(tear):
+            r = ti.cast(self.found[None] > 0, ti.i32)
+        return r
+
+    @ti.func
+    def substep(self, s, substeps, a, b, moving, wind: ti.template(), sweeps: ti.template(),
+                tear: ti.template(), par: ti.template()):
+        """The passes of one substep (module docstring), reading buffer s % 2."""
+        src = s % 2
+        dst = 1 - src
+        frac = ti.cast(s + 1, ti.f64) / ti.cast(substeps, ti.f64)   # as Hand.at_substep, in float64
+        target = ti.cast(a + (b - a) * frac, self.real)
+        if ti.static(self.constrained):
+            self.n_flag[None] = 0
+            ti.loop_config(serialize=True)
+            for j in range(self.n):
+                self.col_flag[j] = 0
+        if ti.static(par):
+            ti.loop_config(serialize=False)
         for ib, j in ti.ndrange(self.R, self.n):
-            self.step_chunk(src, ib, j)
-        # ghosts in a pass of their own: stores of shifted lanes in the loop above would keep
-        # LLVM from vectorising it
-        ti.loop_config(serialize=True)
-        for k, e, j in ti.ndrange(6, GHOST, self.n):
-            self.exchange_ghosts(1 - src, k, e, j)
-
-    @ti.kernel
-    def advance_lanes_frame(self, substeps: ti.i32):
-        """All the substeps of a frame in one serial kernel, for cloths so small that a
-        parallel launch a substep would cost more than the work (state starts in buffer 0)."""
-        ti.loop_config(serialize=True)
-        for s in range(substeps):
-            for ib, j in ti.ndrange(self.R, self.n):
-                self.step_chunk(s % 2, ib, j)
-            for k, e, j in ti.ndrange(6, GHOST, self.n):
-                self.exchange_ghosts(1 - s % 2, k, e, j)
+            self.step_chunk(src, ib, j, target, moving, wind)
+        if ti.static(self.constrained):
+            self.extras_step(src, target, moving, wind)
+        self.exchange(dst, 0, 6, par, False)
+        if ti.static(sweeps > 0):
+            if ti.static(par):          # each pass a parallel loop of its own: unrolled
+                for _ in ti.static(range(sweeps)):
+                    self.limit_sweep(dst, par)
+            else:                       # inside the frame's serial loop: a loop, compiled once
+                for _ in range(sweeps):
+                    self.limit_sweep(dst, par)
+            self.exchange(dst, 0, 6, par, True)
+        if ti.static(tear):
+            self.find_tears(dst)
 
     @ti.func
-    def exchange_ghosts(self, b, k, e, j):
+    def limit_sweep(self, dst, par: ti.template()):
+        """One Gauss-Seidel sweep of Provot's limit in the step-by-step path's order
+        (cloth/grid.py): each in-plane direction's two parity colours, then the extras."""
+        if ti.static(par):              # a parallel loop a colour: unrolled
+            for k, axis in ti.static(self.limit_order):
+                for c in ti.static(range(2)):
+                    self.limit_colour(dst, k, axis, c, par)
+                    self.exchange(dst, 0, 3, par, True)
+        elif self.n_flag[None] > 0:     # serial: a loop, the colour's body compiled once;
+            for k, axis in ti.static(self.limit_order):    # nothing flagged, nothing to do
+                for c in range(2):
+                    self.limit_colour(dst, k, axis, c, par)
+                    self.exchange(dst, 0, 3, par, True)
+        self.limit_extras(dst)
+        if self.n_ex[None] > 0:         # the extras moved grid ends: the next sweep reads ghosts
+            self.exchange(dst, 0, 3, par, True)
+
+    @ti.func
+    def exchange(self, b, k0: ti.template(), k1: ti.template(), par: ti.template(),
+                 near: ti.template()):
         """Each lane's copy of its neighbours' edge rows, shifted by one lane: below lane l's
-        first row sit lane l-1's last rows, above its last row lane l+1's first."""
-        R, gj = ti.static(self.R), j + GHOST
-        self.s[b, k, e, gj] = shift(self.s[b, k, R + e, gj], 1)
-        self.s[b, k, R + GHOST + e, gj] = shift(self.s[b, k, GHOST + e, gj], -1)
+        first row sit lane l-1's last rows, above its last row lane l+1's first. near: only
+        the columns a constraint pass can have moved (a flagged chunk's and its neighbours')."""
+        R = ti.static(self.R)
+        ti.loop_config(serialize=True)
+        for k, e, j in ti.ndrange((k0, k1), GHOST, self.n):
+            go = True
+            if ti.static(near):
+                go = (self.col_flag[j] + self.col_flag[ti.max(j - 1, 0)]
+                      + self.col_flag[ti.min(j + 1, self.n - 1)]) > 0
+            if go:
+                gj = j + GHOST
+                self.s[b, k, e, gj] = shift(self.s[b, k, R + e, gj], 1)
+                self.s[b, k, R + GHOST + e, gj] = shift(self.s[b, k, GHOST + e, gj], -1)
 
+    # ---- integrate
     @ti.func
-    def step_chunk(self, src, ib, j):
-        """Chunk (ib, j) through one substep: gravity, drag (seed eq. 3), the grid's springs
-        with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), collision projection
-        (Mueller et al. 2007): Euler.advance's physics, lane by lane."""
+    def step_chunk(self, src, ib, j, target, moving, wind: ti.template()):
+        """Chunk (ib, j) through the integration: gravity, drag and wind (seed eq. 3), the
+        grid's springs with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), the
+        hand, collision projection (Mueller et al. 2007): Euler.advance's physics, lane by
+        lane. With constraints, also the chunk's flag: a spring predicted near a threshold."""
         n = ti.static(self.n)
-        prm = self.params
+        prm, md = self.params, self.model
         dst = 1 - src
         h = prm.dt[None]
         explicit = prm.explicit[None] == 1
@@ -155,26 +358,50 @@ class Lanes:
         gi, gj = ib + GHOST, j + GHOST
         x0, x1, x2 = self.s[src, X, gi, gj], self.s[src, Y, gi, gj], self.s[src, Z, gi, gj]
         v0, v1, v2 = self.s[src, VX, gi, gj], self.s[src, VY, gi, gj], self.s[src, VZ, gi, gj]
-        m, w = self.m[ib, j], self.w[ib, j]
+        m, w = self.m[ib, j], self.w[gi, gj]
         f0, f1, f2 = m * g[0], m * g[1], m * g[2]
         if ti.static(self.features.drag):
             s = drag_coefficient(m, prm.drag[None], v0, v1, v2, self.features.quadratic_drag)
             f0 -= s * v0
             f1 -= s * v1
             f2 -= s * v2
-        for o in ti.static(self.stencil):
+        if ti.static(wind):
+            nx, ny, nz = self.nrm[0, ib, j], self.nrm[1, ib, j], self.nrm[2, ib, j]
+            c = wind_coefficient(nx, ny, nz, v0, v1, v2, prm.wind[None], prm.wind_coeff[None])
+            f0 += c * nx
+            f1 += c * ny
+            f2 += c * nz
+        near = ti.zero(x0) - 1.0
+        lim = ti.cast(1e9, self.real)
+        if ti.static(self.constrained):
+            # the smallest strain that matters (Provot's limit or the tear threshold), squared
+            if ti.static(self.provot):
+                lim = prm.strain_limit[None]
+            if prm.tear_strain[None] > 0:
+                lim = ti.min(lim, prm.tear_strain[None])
+            lim = (1.0 + lim - LIMIT_MARGIN) ** 2
+        for k, o in ti.static(enumerate(self.stencil)):
             di, dj, fam = ti.static(o[0], o[1], o[2])
             L = self.real(o[3])
             q, jq = gi + di, gj + dj
-            k = spring_stiffness(prm.k_family[None][fam], fam, L, self.features.membrane)
+            kk = spring_stiffness(prm.k_family[None][fam], fam, L, self.features.membrane)
             dx = x0 - self.s[src, X, q, jq]
             dy = x1 - self.s[src, Y, q, jq]
             dz = x2 - self.s[src, Z, q, jq]
-            a = spring_coefficient(dx, dy, dz, v0 - self.s[src, VX, q, jq],
-                                   v1 - self.s[src, VY, q, jq], v2 - self.s[src, VZ, q, jq],
-                                   k, kd, L, push_only(fam, self.features.membrane))
+            du = v0 - self.s[src, VX, q, jq]
+            dv = v1 - self.s[src, VY, q, jq]
+            dw = v2 - self.s[src, VZ, q, jq]
+            a = spring_coefficient(dx, dy, dz, du, dv, dw, kk, kd, L,
+                                   push_only(fam, self.features.membrane))
             # columns outside the grid are ghosts (zeros): a scalar mask, no branch
-            a *= self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+            mask = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+            if ti.static(self.constrained):
+                mask *= self.alive[k, ib, j]
+                if ti.static(fam != Family.BEND):
+                    # where the spring will be after this substep, to first order
+                    px, py, pz = dx + h * du, dy + h * dv, dz + h * dw
+                    near = ti.max(near, ti.select(mask > 0, px * px + py * py + pz * pz - lim * L * L, -1.0))
+            a *= mask
             f0 += a * dx
             f1 += a * dy
             f2 += a * dz
@@ -182,11 +409,26 @@ class Lanes:
         y0, n0 = euler_update(x0, v0, f0, w, h, explicit)
         y1, n1 = euler_update(x1, v1, f1, w, h, explicit)
         y2, n2 = euler_update(x2, v2, f2, w, h, explicit)
+        if moving:
+            hm = self.held[ib, j] > 0
+            g0 = target[0] + self.off[0, ib, j]
+            g1 = target[1] + self.off[1, ib, j]
+            g2 = target[2] + self.off[2, ib, j]
+            n0, n1, n2 = ti.select(hm, (g0 - x0) / h, n0), ti.select(hm, (g1 - x1) / h, n1), \
+                ti.select(hm, (g2 - x2) / h, n2)
+            y0, y1, y2 = ti.select(hm, g0, y0), ti.select(hm, g1, y1), ti.select(hm, g2, y2)
         if ti.static(self.features.ground or self.features.spheres):
             y0, y1, y2, n0, n1, n2 = self.collide_lanes(y0, y1, y2, n0, n1, n2, w > 0, mu)
         out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
         for k in ti.static(range(6)):
             self.s[dst, k, gi, gj] = out[k][1]
+        if ti.static(self.constrained):
+            if near.max() > 0:
+                self.flag[ib, j] = 1
+                ti.atomic_add(self.n_flag[None], 1)
+                self.col_flag[j] = 1
+            else:
+                self.flag[ib, j] = 0
 
     @ti.func
     def collide_lanes(self, x0, x1, x2, v0, v1, v2, moving, mu):
@@ -198,6 +440,251 @@ class Lanes:
             x0, x1, x2, v0, v1, v2 = sphere_contact(x0, x1, x2, v0, v1, v2, moving,
                                                     md.sphere_c[i], md.sphere_r[i], mu)
         return x0, x1, x2, v0, v1, v2
+
+    # ---- the extras: springs off the lanes, particles made by splits
+    @ti.func
+    def extras_step(self, src, target, moving, wind: ti.template()):
+        """The springs the lanes do not hold (re-pointed or duplicated by a split) add their
+        force to both ends: a grid end takes the impulse the Euler update would give it
+        (h w F to v, and h^2 w F to x unless explicit), then is projected out of colliders
+        again; the extras integrate as the lanes do (Euler, hand, contacts)."""
+        md, prm, hand, st = self.model, self.params, self.hand, self.state
+        dst = 1 - src
+        h = prm.dt[None]
+        explicit = prm.explicit[None] == 1
+        mu = prm.friction[None]
+        ti.loop_config(serialize=True)
+        for k in range(md.live_particles[None] - self.P0):
+            self.ex_f[k] = ti.zero(self.ex_f[k])
+        ti.loop_config(serialize=True)
+        for e in range(self.n_ex[None]):
+            s = self.ex_springs[e]
+            if md.spring_alive[s]:
+                pa, pb = md.spring_a[s], md.spring_b[s]
+                xa, va = self.get(src, pa)
+                xb, vb = self.get(src, pb)
+                L = md.spring_L[s]
+                kk, kds = self.physics.spring_k_kd(s)
+                d, dv = xa - xb, va - vb
+                c = spring_coefficient(d[0], d[1], d[2], dv[0], dv[1], dv[2], kk, kds, L,
+                                       push_only(md.spring_family[s], self.features.membrane))
+                for end in ti.static(range(2)):
+                    p = pa if end == 0 else pb
+                    fp = c * d if end == 0 else -c * d
+                    if p < self.P0:
+                        w = hand.inv_mass(md.w, p)
+                        if w > 0:
+                            xn, vn = self.get(dst, p)
+                            vn += h * w * fp
+                            if not explicit:
+                                xn += h * h * w * fp
+                            xn, vn = self.physics.collide_particle(xn, vn, mu)
+                            self.put(dst, p, xn, vn)
+                    else:
+                        self.ex_f[p - self.P0] += fp
+        ti.loop_config(serialize=True)
+        for p in range(self.P0, md.live_particles[None]):
+            xp, vp = self.ex_x[src, p - self.P0], self.ex_v[src, p - self.P0]
+            xo, vo = xp, vp
+            if hand.moves_freely(md.w, p):
+                fp = self.ex_f[p - self.P0] + md.m[p] * prm.gravity[None]
+                if ti.static(self.features.drag):
+                    fp -= drag_coefficient(md.m[p], prm.drag[None], vp[0], vp[1], vp[2],
+                                           self.features.quadratic_drag) * vp
+                if ti.static(wind):
+                    nn = st.normal[p]
+                    fp += wind_coefficient(nn[0], nn[1], nn[2], vp[0], vp[1], vp[2],
+                                           prm.wind[None], prm.wind_coeff[None]) * nn
+                xo, vo = euler_update(xp, vp, fp, md.w[p], h, explicit)
+                xo, vo = self.physics.collide_particle(xo, vo, mu)
+            elif hand.held[p] and moving:
+                xo = target + hand.offset[p]
+                vo = (xo - xp) / h
+            self.ex_x[dst, p - self.P0], self.ex_v[dst, p - self.P0] = xo, vo
+
+    # ---- Provot's limit
+    @ti.func
+    def limit_colour(self, b, k: ti.template(), axis: ti.template(), c, par: ti.template()):
+        """One colour of Provot's limit (Provot 1995): the stencil springs k, (i, j) to
+        (i + di, j + dj), whose row (axis 0) or column (axis 1) has parity c; no two share a
+        particle. Each spring longer than (1 + limit) L moves both ends back to that length,
+        split by inverse mass (strain_correction), and the moves over h go to the velocities
+        (Provot's velocity correction). A spring whose far end lies in the next lane (the last
+        row of a lane) writes that end's move to the next lane's first row, one lane on."""
+        n = ti.static(self.n)
+        R = ti.static(self.R)
+        di, dj, fam = ti.static(self.stencil[k][0], self.stencil[k][1], self.stencil[k][2])
+        L = self.real(self.stencil[k][3])
+        h = self.params.dt[None]
+        tau = self.params.strain_limit[None]
+        lmax = (1.0 + tau) * L
+        span_i = R // 2 if ti.static(axis == 0) else R
+        span_j = n if ti.static(axis == 0) else (n + 1 - c) // 2
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for a, bb in ti.ndrange(span_i, span_j):
+            ib, j = 2 * a + c, bb
+            if ti.static(axis == 1):
+                ib, j = a, 2 * bb + c
+            if self.flag[ib, j]:
+                gi, gj = ib + GHOST, j + GHOST
+                q, jq = gi + di, gj + dj
+                dx = self.s[b, X, gi, gj] - self.s[b, X, q, jq]
+                dy = self.s[b, Y, gi, gj] - self.s[b, Y, q, jq]
+                dz = self.s[b, Z, gi, gj] - self.s[b, Z, q, jq]
+                l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
+                inv = ti.rsqrt(l2)
+                over = l2 * inv - lmax
+                wp, wq = self.w[gi, gj], self.w[q, jq]
+                valid = (self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+                         * self.alive[k, ib, j])
+                # strain_correction: dc = -(l - lmax) / (l (w_p + w_q)) x_pq
+                cf = ti.select((over > 0) & (valid > 0) & (wp + wq > 0),
+                               -over * inv / ti.max(wp + wq, EPS), 0.0)
+                d = ti.static([dx, dy, dz])
+                for e in ti.static(range(3)):
+                    mp = wp * cf * d[e]
+                    self.s[b, e, gi, gj] += mp
+                    self.s[b, 3 + e, gi, gj] += mp / h
+                if ti.static(di > 0):
+                    if ib + di >= R:        # the far end is the next lane's row ib + di - R
+                        for e in ti.static(range(3)):
+                            mv = shift(-wq * cf * d[e], 1)
+                            self.s[b, e, gi + di - R, jq] += mv
+                            self.s[b, 3 + e, gi + di - R, jq] += mv / h
+                    else:
+                        for e in ti.static(range(3)):
+                            mv = -wq * cf * d[e]
+                            self.s[b, e, q, jq] += mv
+                            self.s[b, 3 + e, q, jq] += mv / h
+                else:
+                    for e in ti.static(range(3)):
+                        mv = -wq * cf * d[e]
+                        self.s[b, e, q, jq] += mv
+                        self.s[b, 3 + e, q, jq] += mv / h
+
+    @ti.func
+    def limit_extras(self, b):
+        """Provot's correction of the extras' in-plane springs, both ends, positions and
+        velocities (as Physics.limit_spring and correct_velocities)."""
+        md, hand = self.model, self.hand
+        h = self.params.dt[None]
+        tau = self.params.strain_limit[None]
+        ti.loop_config(serialize=True)
+        for e in range(self.n_ex[None]):
+            s = self.ex_springs[e]
+            if md.spring_alive[s] and md.spring_family[s] != Family.BEND:
+                pa, pb = md.spring_a[s], md.spring_b[s]
+                wa, wb = hand.inv_mass(md.w, pa), hand.inv_mass(md.w, pb)
+                xa, va = self.get(b, pa)
+                xb, vb = self.get(b, pb)
+                d = xa - xb
+                l = d.norm()
+                lmax = (1.0 + tau) * md.spring_L[s]
+                if l > lmax and wa + wb > 0 and l > EPS:
+                    dc = -(l - lmax) / (l * (wa + wb)) * d
+                    self.put(b, pa, xa + wa * dc, va + wa * dc / h)
+                    self.put(b, pb, xb - wb * dc, vb - wb * dc / h)
+                    for p in ti.static([pa, pb]):     # a grid end moved: its column's ghosts
+                        if p < self.P0:
+                            self.col_flag[p % self.n] = 1
+
+    # ---- tears
+    @ti.func
+    def find_tears(self, b):
+        """In-plane springs still past tear_strain after the limit (TearModel.find_pass's
+        test), in the flagged chunks (no other can be that long) and off the lanes."""
+        n = ti.static(self.n)
+        md, tm = self.model, self.physics.tears
+        eps = self.params.tear_strain[None]
+        lim = (1.0 + eps) ** 2
+        tm.n_cand[None] = 0
+        self.found[None] = 0
+        ti.loop_config(serialize=True)
+        for ib, j in ti.ndrange(self.R, n):
+            if eps > 0 and self.flag[ib, j]:
+                gi, gj = ib + GHOST, j + GHOST
+                for r, k in ti.static(enumerate(self.forward)):
+                    o = ti.static(self.stencil[k])
+                    di, dj = ti.static(o[0], o[1])
+                    L = self.real(o[3])
+                    q, jq = gi + di, gj + dj
+                    dx = self.s[b, X, gi, gj] - self.s[b, X, q, jq]
+                    dy = self.s[b, Y, gi, gj] - self.s[b, Y, q, jq]
+                    dz = self.s[b, Z, gi, gj] - self.s[b, Z, q, jq]
+                    l2 = dx * dx + dy * dy + dz * dz
+                    valid = (self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+                             * self.alive[k, ib, j])
+                    hit = ti.select((valid > 0) & (l2 > lim * L * L), 1, 0)
+                    if hit.max() > 0:
+                        # rare: the lanes one by one, a runtime loop (compiled once, not W times)
+                        for l in range(self.W):
+                            if hit[l] > 0:
+                                p = self.particle(ib, j, l)
+                                s = self.spring_of[r, p]
+                                if s >= 0:
+                                    self.add_candidate(s, ti.sqrt(l2[l]) / L - 1.0)
+        ti.loop_config(serialize=True)
+        for e in range(self.n_ex[None]):
+            s = self.ex_springs[e]
+            if eps > 0 and md.spring_alive[s] and md.spring_family[s] != Family.BEND:
+                xa, va = self.get(b, md.spring_a[s])
+                xb, vb = self.get(b, md.spring_b[s])
+                L = md.spring_L[s]
+                d = xa - xb
+                if d.dot(d) > lim * L * L:
+                    self.add_candidate(s, d.norm() / L - 1.0)
+
+    @ti.func
+    def add_candidate(self, s, e):
+        tm = self.physics.tears
+        k = tm.n_cand[None]
+        if k < tm.candidate_capacity:
+            tm.cand[k], tm.cand_strain[k] = s, e
+            tm.n_cand[None] = k + 1
+        self.found[None] = 1
+
+    # ---- after a tear
+    def sync(self, change):
+        """Bring the lanes up to the tear model's edit: a stencil spring whose ends or life
+        changed gets mask 0 (and, alive, joins the extras); springs made by the split join the
+        extras. The masses and the copies' state come with the next gather."""
+        md = self.model
+        S0 = md.spring_count
+        tm = self.physics.tears
+        share = md.shares()
+        mask, value = [], []
+        for s in sorted(change.springs):
+            alive = bool(tm.alive[s])
+            moved = s >= S0 or (tm.ends[s] != self.orig[s]).any()
+            if s < S0:
+                # off the lanes once cut or moved; else its share of a torn edge (twins)
+                mask.append(s)
+                value.append(share[s] if alive and not moved else 0.0)
+            if alive and moved and s not in self.extra_set:
+                self.extra_set.add(s)
+                self.extra_springs.append(s)
+        if mask:
+            mask = np.asarray(mask, np.int32)
+            a, b = self.orig[mask, 0], self.orig[mask, 1]
+            self.set_mask(np.concatenate([a, b]).astype(np.int32),
+                          np.concatenate([self.slot_a[mask], self.slot_b[mask]]).astype(np.int32),
+                          np.tile(np.asarray(value, self.model.np_real), 2))
+        if self.extra_springs:
+            self.ex_springs.from_numpy(np.pad(np.asarray(self.extra_springs, np.int32),
+                                              (0, self.ex_springs.shape[0] - len(self.extra_springs))))
+            self.n_ex[None] = len(self.extra_springs)
+
+    def set_mask(self, particles, slots, values):
+        self._set_mask(particles, slots, values, len(particles))
+
+    @ti.kernel
+    def _set_mask(self, particles: ti.types.ndarray(), slots: ti.types.ndarray(),
+                  values: ti.types.ndarray(), count: ti.i32):
+        ti.loop_config(serialize=True)
+        for k in range(count):
+            gi, gj, l = self.lane_of(particles[k])
+            self.alive[slots[k], gi - GHOST, gj - GHOST][l] = values[k]
 
 
 @ti.func

@@ -19,9 +19,11 @@ CANDIDATE_CAPACITY = 4096       # candidates one substep can report
 
 @dataclass
 class Change:
-    """What a tear did to the model: particle copies made (parent, copy), in creation order."""
+    """What a tear did to the model: particle copies made (parent, copy), in creation order;
+    the springs whose ends or life changed, or that were made."""
     splits: list = field(default_factory=list)
     breaks: int = 0
+    springs: set = field(default_factory=set)
 
 
 @ti.data_oriented

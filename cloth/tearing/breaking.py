@@ -31,6 +31,7 @@ class SpringBreak(TearModel):
         m, top = self.model, self.model.top
         S, P = len(top.springs), m.capacity
         self.alive = np.ones(S, bool)
+        self.ends = top.springs             # as built: breaking never moves an end
         a, b = top.springs[:, 0].astype(np.int64), top.springs[:, 1].astype(np.int64)
         key = np.minimum(a, b) * P + np.maximum(a, b)
 
@@ -79,6 +80,7 @@ class SpringBreak(TearModel):
         s = s[self.alive[s]]
         if not len(s):
             return None
+        was = self.alive.copy()
         self.alive[s] = False
         pair = self.bend_pair
         held = np.where(pair >= 0, self.alive[np.maximum(pair, 0)], True).all(1)
@@ -92,7 +94,7 @@ class SpringBreak(TearModel):
         self.write_fields()
         self.model.intact[None] = 0     # the grid stencil no longer describes the springs
         self.breaks += len(s)
-        return Change(breaks=len(s))
+        return Change(breaks=len(s), springs=set(np.nonzero(was & ~self.alive)[0].tolist()))
 
     def write_fields(self):
         m = self.model

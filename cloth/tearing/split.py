@@ -35,6 +35,7 @@ class VertexSplit(TearModel):
         self.full_warned = False
         self.held = set()
         self.splits = []            # (parent, copy) of the current apply
+        self.touched = set()        # springs it re-pointed, made or cut
 
     def reset(self):
         """Numpy mirrors of the topology as built (after the model's reset)."""
@@ -89,7 +90,7 @@ class VertexSplit(TearModel):
         if not (np.isfinite(x).all() and np.isfinite(v).all()):
             return None             # blown up: the end-of-frame check reports it
         self.held = set(self.hand.ids)
-        self.splits = []
+        self.splits, self.touched = [], set()
         breaks = 0
         max_per_step = self.params.scene.tear_max_per_step
         for k in fresh:
@@ -113,7 +114,7 @@ class VertexSplit(TearModel):
             return None
         self.write_fields()
         self.model.intact[None] = 0     # the grid stencil no longer describes the springs
-        return Change(splits=self.splits, breaks=breaks)
+        return Change(splits=self.splits, breaks=breaks, springs=self.touched)
 
     RETRY = 40
 
@@ -121,7 +122,7 @@ class VertexSplit(TearModel):
         """Break the given in-plane springs now (the cut tool), through the same vertex split."""
         x, v = self.state.x.to_numpy(), self.state.v.to_numpy()
         self.held = set(self.hand.ids)
-        self.splits = []
+        self.splits, self.touched = [], set()
         breaks = 0
         for s in springs:
             s = int(s)
@@ -133,7 +134,7 @@ class VertexSplit(TearModel):
             return None
         self.write_fields()
         self.model.intact[None] = 0
-        return Change(splits=self.splits, breaks=breaks)
+        return Change(splits=self.splits, breaks=breaks, springs=self.touched)
 
     def room(self):
         """Slots are kept in reserve so that a split can always finish its bow-ties."""
@@ -307,6 +308,7 @@ class VertexSplit(TearModel):
         return True
 
     def repoint(self, s, e, w):
+        self.touched.add(s)
         u = int(self.ends[s][e])
         self.remove(self.adj, u, 2 * s + e)
         self.ends[s][e] = w
@@ -323,14 +325,17 @@ class VertexSplit(TearModel):
         if not self.add(self.adj, q, 2 * d + (1 - e)):
             return
         self.springs += 1
+        self.touched.add(d)
         self.ends[d], self.family[d], self.L[d], self.alive[d] = ends, self.family[s], self.L[s], True
         # each side of the torn edge keeps half of it: k and kd halve, and the particles
         # along the edge keep the stiffness they had (w = sqrt(k/m) does not grow with a cut)
         self.edge_share[s] *= 0.5
+        self.touched.add(s)
         self.edge_share[d] = self.edge_share[s]
         self.add(self.adj, w, 2 * d + e)
 
     def cut(self, s):
+        self.touched.add(s)
         self.alive[s] = False
         for e in (0, 1):
             self.remove(self.adj, int(self.ends[s][e]), 2 * s + e)
@@ -365,5 +370,5 @@ class VertexSplit(TearModel):
         self.state.v.from_numpy(v)
         self.model.intact[None] = 0
         if self.on_change is not None:
-            self.on_change(Change(splits=list(self.splits)))
-        self.splits = []
+            self.on_change(Change(splits=list(self.splits), springs=set(self.touched)))
+        self.splits, self.touched = [], set()
