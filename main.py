@@ -46,6 +46,9 @@ def parse(argv):
     p.add_argument("--json", help="with --bench: write the results as JSON")
     p.add_argument("--compare-example", action="store_true",
                    help="with --bench --scene drape: also time Taichi's own cloth example")
+    p.add_argument("--as-app", action="store_true",
+                   help="with --bench --scene: also time the cloth as the window compiles it "
+                        "(wind and tearing in, for their sliders)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene parameter (repeatable)")
     p.add_argument("--stats", help="write one row a frame to this file: JSON lines, or CSV for a .csv name")
@@ -94,6 +97,8 @@ def parse(argv):
             fail(f"--{name} {v}: expected 16 to 8192 pixels")
     if a.profile and not (a.bench and "--scene" in (sys.argv if argv is None else argv)):
         fail("--profile profiles one scene's simulation: use it as --bench --scene NAME --profile")
+    if a.as_app and not (a.bench and "--scene" in (sys.argv if argv is None else argv)):
+        fail("--as-app times one scene as the window builds it: use it as --bench --scene NAME --as-app")
     if a.scaling and not a.bench:
         fail("--scaling is a benchmark: use it as --bench --scaling")
     if a.scaling and "--scene" in (sys.argv if argv is None else argv):
@@ -250,7 +255,8 @@ def dispatch(a, argv):
                                plot_path=os.path.join("recordings", name))
         from bench.scene import bench_scene
         return bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
-                           compare_example=a.compare_example, seed=a.seed, profile=a.profile)
+                           compare_example=a.compare_example, seed=a.seed, profile=a.profile,
+                           as_app=a.as_app)
     if a.headless:
         return run_headless(a, sc, replay)
     from ui import app

@@ -1,5 +1,5 @@
 """One scene's simulation timed alone (python main.py --bench --scene NAME [--frames N]
-[--json FILE] [--compare-example] [--profile]): a warm-up that compiles every kernel, then
+[--json FILE] [--compare-example] [--profile] [--as-app]): a warm-up that compiles every kernel, then
 the median over the timed frames."""
 import dataclasses
 import json
@@ -13,11 +13,11 @@ import taichi as ti
 from cloth import Cloth
 
 from . import taichi_example
-from .common import machine, shape_after, time_frames
+from .common import interleaved, machine, shape_after, time_frames
 
 
 def bench_scene(sc, arch, frames=60, json_path=None, compare_example=False, seed=0,
-                profile=False, out=sys.stdout):
+                profile=False, as_app=False, out=sys.stdout):
     cl = Cloth(sc, seed=seed)
     times = time_frames(cl, frames, profile=profile)
     ms = statistics.median(times)
@@ -35,11 +35,25 @@ def bench_scene(sc, arch, frames=60, json_path=None, compare_example=False, seed
             print("--compare-example: only the drape scene matches Taichi's example", file=out)
         else:
             row["example"] = compare_with_example(sc, frames, seed, out)
+    if as_app:
+        row["as_app"] = as_the_app(sc, frames, seed, out)
     if json_path:
         with open(json_path, "w") as f:
             json.dump(row, f, indent=2)
         print(f"wrote {json_path}", file=out)
     return 0
+
+
+def as_the_app(sc, frames, seed, out):
+    """The scene as declared against the scene as the window compiles it (wind and tearing
+    in, so that their sliders act at once), a frame of each in turn."""
+    cloths = {"declared": Cloth(sc, seed=seed), "app": Cloth(sc, seed=seed, interactive=True)}
+    ms = interleaved(cloths, frames)
+    print(f"as the app compiles it: {ms['app']:.2f} ms per frame ({cloths['app'].path()}) "
+          f"against {ms['declared']:.2f} ms as declared ({cloths['declared'].path()}): "
+          f"{ms['app'] / ms['declared']:.2f}x (medians of {frames}, interleaved)", file=out)
+    return {"ms_per_frame": ms["app"], "declared_ms_per_frame": ms["declared"],
+            "path": cloths["app"].path()}
 
 
 def compare_with_example(sc, frames, seed, out):

@@ -36,6 +36,7 @@ BAD = [
     (["--headless", "--out", "x.mp4", "--replay", "README.md"], "not an input recording"),
     (["--headless", "--out", "x.mp4", "--record-input", "in.jsonl"], "--record-input"),
     (["--export", "meshes"], "--export"),
+    (["--bench", "--as-app"], "--as-app"),
     (["--headless", "--out", "x.mp4", "--export", "README.md"], "not a folder"),
 ]
 

@@ -281,7 +281,10 @@ class Lanes:
         dst = 1 - src
         frac = ti.cast(s + 1, ti.f64) / ti.cast(substeps, ti.f64)   # as Hand.at_substep, in float64
         target = ti.cast(a + (b - a) * frac, self.real)
-        if ti.static(self.constrained):
+        # flag chunks near a threshold only where a pass reads the flags (a cloth that can
+        # tear, with tear_strain 0 and no Provot limit, as the app compiles drape, does not)
+        watch = ti.static(self.constrained and (sweeps > 0 or tear))
+        if ti.static(watch):
             self.n_flag[None] = 0
             ti.loop_config(serialize=True)
             for j in range(self.n):
@@ -289,7 +292,7 @@ class Lanes:
         if ti.static(par):
             ti.loop_config(serialize=False)
         for ib, j in ti.ndrange(self.R, self.n):
-            self.step_chunk(src, ib, j, target, moving, wind)
+            self.step_chunk(src, ib, j, target, moving, wind, watch)
         if ti.static(self.constrained):
             self.extras_step(src, target, moving, wind)
         self.exchange(dst, 0, 6, par, False)
@@ -342,7 +345,7 @@ class Lanes:
 
     # ---- integrate
     @ti.func
-    def step_chunk(self, src, ib, j, target, moving, wind: ti.template()):
+    def step_chunk(self, src, ib, j, target, moving, wind: ti.template(), watch: ti.template()):
         """Chunk (ib, j) through the integration: gravity, drag and wind (seed eq. 3), the
         grid's springs with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), the
         hand, collision projection (Mueller et al. 2007): Euler.advance's physics, lane by
@@ -373,7 +376,7 @@ class Lanes:
             f2 += c * nz
         near = ti.zero(x0) - 1.0
         lim = ti.cast(1e9, self.real)
-        if ti.static(self.constrained):
+        if ti.static(watch):
             # the smallest strain that matters (Provot's limit or the tear threshold), squared
             if ti.static(self.provot):
                 lim = prm.strain_limit[None]
@@ -397,7 +400,7 @@ class Lanes:
             mask = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
             if ti.static(self.constrained):
                 mask *= self.alive[k, ib, j]
-                if ti.static(fam != Family.BEND):
+                if ti.static(watch and fam != Family.BEND):
                     # where the spring will be after this substep, to first order
                     px, py, pz = dx + h * du, dy + h * dv, dz + h * dw
                     near = ti.max(near, ti.select(mask > 0, px * px + py * py + pz * pz - lim * L * L, -1.0))
@@ -422,7 +425,7 @@ class Lanes:
         out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
         for k in ti.static(range(6)):
             self.s[dst, k, gi, gj] = out[k][1]
-        if ti.static(self.constrained):
+        if ti.static(watch):
             if near.max() > 0:
                 self.flag[ib, j] = 1
                 ti.atomic_add(self.n_flag[None], 1)
