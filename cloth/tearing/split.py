@@ -241,7 +241,7 @@ class VertexSplit(TearModel):
     # ------------------------------------------------------------ mesh queries
     def tris_of(self, u):
         row = self.vt[u]
-        return [int(t) for t in row[row >= 0]]
+        return row[row >= 0].tolist()
 
     def verts_of(self, tris):
         return {int(q) for t in tris for q in self.tri[t]}
@@ -267,13 +267,15 @@ class VertexSplit(TearModel):
             groups.setdefault(root(t), []).append(t)
         return sorted(groups.values(), key=lambda g: (-len(g), min(g)))
 
+    # (numpy on whole rows and attributes read once: on a data-oriented class every attribute
+    # read goes through Taichi's lookup, a microsecond each, and these run for every spring
+    # around a split)
     def neighbours(self, u, family):
-        out = set()
-        for code in self.adj[u][self.adj[u] >= 0]:
-            s, e = code >> 1, code & 1
-            if self.alive[s] and self.family[s] == family:
-                out.add(int(self.ends[s][1 - e]))
-        return out
+        row = self.adj[u]
+        row = row[row >= 0]
+        s, e = row >> 1, row & 1
+        keep = self.alive[s] & (self.family[s] == family)
+        return set(self.ends[s[keep], 1 - e[keep]].tolist())
 
     def valid(self, s):
         if not self.alive[s]:
@@ -284,9 +286,11 @@ class VertexSplit(TearModel):
         ta, tb = self.tris_of(a), self.tris_of(b)
         if set(ta) & set(tb):
             return True
+        tri = self.tri
+        far = [set(tri[t2].tolist()) - {b} for t2 in tb]
         for t1 in ta:           # opposite corners of two triangles sharing an edge (a quad)
-            e1 = set(self.tri[t1]) - {a}
-            if any(set(self.tri[t2]) - {b} == e1 for t2 in tb):
+            e1 = set(tri[t1].tolist()) - {a}
+            if e1 in far:
                 return True
         return False
 
