@@ -185,23 +185,30 @@ class Cloth:
         """Advance one frame (substeps x dt). Raises Unstable in the frame the state turns
         non-finite. Wind takes the cloth's normals at the frame's start (seed eq. 3)."""
         sc = self.live.scene
-        solver = self.solver
-        if self.features.wind and self.live.wind_blows:
-            self.physics.compute_normals()
-        if not solver_step_frame(solver, sc.substeps, self.tear_active(), self.tear_now):
-            moving = self.hand.start_frame() is not None
-            for s in range(sc.substeps):
-                if moving:
-                    self.hand.at_substep(s, sc.substeps)
-                self.substep(s)
-            if hasattr(solver, "end_frame"):
-                solver.end_frame(sc.substeps)
-        self.hand.end_frame()
+        self.run_substeps(sc.substeps)
         self.frame += 1
         self.time += sc.substeps * sc.dt
         bad = self.physics.find_nonfinite()
         if bad >= 0:
             raise Unstable(self.frame, bad, sc)
+
+    def run_substeps(self, k):
+        """k substeps as one frame of k (the hand moves to its target over them): the whole
+        frame on the lanes where the solver has them, else substep by substep. The frame
+        count, the clock and the blow-up check are the caller's (step, or the panel's
+        step 1 / 10 / 100)."""
+        solver = self.solver
+        if self.features.wind and self.live.wind_blows:
+            self.physics.compute_normals()
+        if not solver_step_frame(solver, k, self.tear_active(), self.tear_now):
+            moving = self.hand.start_frame() is not None
+            for s in range(k):
+                if moving:
+                    self.hand.at_substep(s, k)
+                self.substep(s)
+            if hasattr(solver, "end_frame"):
+                solver.end_frame(k)
+        self.hand.end_frame()
 
     # ---------------------------------------------------------------- interaction
     def particle_at(self, u, v):

@@ -107,9 +107,9 @@ def test_xpbd_stiffness(ran):
 def test_break_vs_split(ran):
     cp, (broke, split) = ran("break_vs_split")
     assert broke[-1]["particles"] == 32 * 32                  # nothing added
-    assert split[-1]["particles"] == 1066                      # 42 copies made
+    assert split[-1]["particles"] == 1070                      # 46 copies made
     assert broke[-1]["torn"] == pytest.approx(126, abs=6)
-    assert split[-1]["torn"] == pytest.approx(31, abs=4)
+    assert split[-1]["torn"] == pytest.approx(33, abs=4)
     assert all(r["finite"] for r in broke + split)
 
 

@@ -34,6 +34,23 @@ def test_ten_substeps_are_one_frame_of_ten():
     assert not np.array_equal(c.positions(), Cloth(tear()).positions())
 
 
+def test_substeps_on_the_lanes_are_a_frame_too():
+    # the app's tear scene as the window compiles it (tearing and wind in) runs on the lanes,
+    # whose frame is one kernel: 40 substeps from the panel are that frame, hand and tears
+    sc = scenes.load("tear")
+    a, b = Cloth(sc, interactive=True), Cloth(sc, interactive=True)
+    assert a.path().startswith("lanes")
+    sa, sb = DragScript(a, sc.drags), DragScript(b, sc.drags)
+    for _ in range(60):
+        sa.before_frame()
+        sb.before_frame()
+        a.step()
+        advance_substeps(b, sc.substeps)
+        b.frame += 1
+    assert a.tearing.breaks > 0
+    assert np.array_equal(a.positions(), b.positions())
+
+
 def test_stepping_past_the_limit_raises_the_instability():
     c = Cloth(dataclasses.replace(scenes.load("hanging"), n=8, strain_limit=0.0,
                                   integrator="explicit_euler").validate())

@@ -186,3 +186,21 @@ def test_a_cut_does_not_make_the_cloth_jitter():
         # gravity alone gives 0.16 m/s a frame; the jitter gave 25 m/s
         assert np.abs(c.velocities()).max() < 1.0
     assert abs(float(c.model.m.to_numpy()[: c.live_particles[None]].sum()) - sc.mass) < 1e-5
+
+
+def test_an_euler_solver_made_after_a_tear_takes_the_torn_cloth_over():
+    """Switching the integrator builds the new solver then; on the lanes it must start from
+    the topology as torn (cut springs masked, copies and their springs beside the grid), not
+    as built: the same motion as a cloth that was cut under symplectic Euler all along."""
+    sc = dataclasses.replace(scenes.load("tear"), drags=())
+    a, b = Cloth(dataclasses.replace(sc, integrator="xpbd")), Cloth(sc)
+    for c in (a, b):
+        centre = c.positions()[c.particle_at(0.5, 0.5)].astype(float)
+        assert c.cut(centre + (0.0, 0.0, 2.0), (0.0, 0.0, -1.0), 0.08) >= 20
+    a.set_params(sc)                        # xpbd -> symplectic Euler: built now
+    assert a.path().startswith("lanes")
+    for _ in range(10):
+        a.step()
+        b.step()
+    assert a.live_particles[None] == b.live_particles[None]
+    assert np.abs(a.positions() - b.positions()).max() < 1e-5

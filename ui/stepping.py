@@ -11,15 +11,8 @@ SUBSTEP_CHOICES = (1, 10, 100)
 def advance_substeps(cloth, k):
     """k substeps now, outside a frame (Cloth.step's loop without the frame count): the hand
     moves to its target over them, time advances by k dt; raises Unstable as a frame does."""
-    sc, solver = cloth.params, cloth.solver
-    moving = cloth.hand.start_frame() is not None
-    for s in range(k):
-        if moving:
-            cloth.hand.at_substep(s, k)
-        cloth.substep(s)
-    if hasattr(solver, "end_frame"):        # a fused path's ping-pong buffers back in place
-        solver.end_frame(k)
-    cloth.hand.end_frame()
+    sc = cloth.params
+    cloth.run_substeps(k)
     cloth.time += k * sc.dt
     bad = cloth.physics.find_nonfinite()
     if bad >= 0:

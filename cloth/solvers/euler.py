@@ -38,7 +38,8 @@ class Euler:
                  if m.grid_stencil and not f.boxes and getattr(physics, "allow_lanes", True) else None)
         self.lanes = Lanes(physics, m.grid_stencil, width, g) if width else None
         self.f = None if self.fused or self.lanes else g.vector(3, m.real, m.capacity)  # forces (N)
-        # the second state buffer of `advance`; with lanes only a grabbed frame needs it
+        # the second state buffer of `advance`; with lanes only a solver whose lanes were
+        # switched off (tests compare the two) needs it
         self.x_b = self.v_b = None
         self.groups = []                # fields made after the cloth's (Cloth.close frees them)
         if self.fused and self.lanes is None:

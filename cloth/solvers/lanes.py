@@ -25,10 +25,11 @@ A substep, in the order of cloth/passes.py:
               (1 + limit) L moves both ends back, split by inverse mass, position and velocity
               (v += dx / h); a lane's last row writes its far end into the next lane's first
               row, one lane on. Then the extras' springs, edge by edge. Only chunks whose
-              springs are predicted (x + h v) to come within 2 % of the limit are visited (the
-              others are slack, to first order: a pull on the cloth matches the step-by-step
-              path to 1e-7 m in float64, tests/test_lanes.py), only their columns' ghosts are
-              copied again, and a substep with none skips the colours;
+              springs, as integrated, come within 2 % of the limit are visited (a correction
+              can still stretch a spring of a chunk not visited past it: the next substep sees
+              it; a pull on the cloth matches the step-by-step path to 1e-9 m in float64,
+              tests/test_lanes.py), only their columns' ghosts are copied again, and a substep
+              with none skips the colours;
   tears       the same chunks' springs over tear_strain after the limit, and the extras', into
               the tear model's candidates; the frame stops there, the tear model edits the
               topology (Cloth.step), the masks and extras are brought up to date, and the frame
@@ -43,6 +44,7 @@ import taichi as ti
 from ..model import Family
 from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
                        sphere_contact, spring_coefficient, spring_stiffness, wind_coefficient)
+from ..tearing.base import Change
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
 X, Y, Z, VX, VY, VZ = range(6)
@@ -116,10 +118,14 @@ class Lanes:
         self.extra_set = set()
 
     def ready(self):
-        """After the fields exist: lane masks, the spring table, every stencil spring alive."""
+        """After the fields exist: lane masks, the spring table, and the masks and extras of
+        the topology now (a solver made after a tear, by switching integrators, takes the
+        torn cloth over, not the cloth as built)."""
         self.inside.from_numpy(self._inside)
         if self.constrained:
             self.reset()
+            if not self.model.intact[None]:
+                self.sync(Change(springs=set(range(self.model.live_springs[None]))))
 
     def reset(self):
         """The topology as built: every stencil spring alive, no extras."""
@@ -284,6 +290,8 @@ class Lanes:
         # flag chunks near a threshold only where a pass reads the flags (a cloth that can
         # tear, with tear_strain 0 and no Provot limit, as the app compiles drape, does not)
         watch = ti.static(self.constrained and (sweeps > 0 or tear))
+        # with Provot's limit, contacts come after it (cloth/passes.py's order), else at once
+        late = ti.static(sweeps > 0 and (self.features.ground or self.features.spheres))
         if ti.static(watch):
             self.n_flag[None] = 0
             ti.loop_config(serialize=True)
@@ -292,10 +300,16 @@ class Lanes:
         if ti.static(par):
             ti.loop_config(serialize=False)
         for ib, j in ti.ndrange(self.R, self.n):
-            self.step_chunk(src, ib, j, target, moving, wind, watch)
+            self.step_chunk(src, ib, j, target, moving, wind, watch, not late)
         if ti.static(self.constrained):
-            self.extras_step(src, target, moving, wind)
+            self.extras_step(src, target, moving, wind, not late)
         self.exchange(dst, 0, 6, par, False)
+        if ti.static(watch):
+            lim = self.flag_threshold()
+            if ti.static(par):
+                ti.loop_config(serialize=False)
+            for ib, j in ti.ndrange(self.R, self.n):
+                self.flag_chunk(dst, ib, j, lim)
         if ti.static(sweeps > 0):
             if ti.static(par):          # each pass a parallel loop of its own: unrolled
                 for _ in ti.static(range(sweeps)):
@@ -303,7 +317,11 @@ class Lanes:
             else:                       # inside the frame's serial loop: a loop, compiled once
                 for _ in range(sweeps):
                     self.limit_sweep(dst, par)
-            self.exchange(dst, 0, 6, par, True)
+            if ti.static(late):
+                self.collide_pass(dst, par)
+                self.exchange(dst, 0, 6, par, False)
+            else:
+                self.exchange(dst, 0, 6, par, True)
         if ti.static(tear):
             self.find_tears(dst)
 
@@ -345,11 +363,12 @@ class Lanes:
 
     # ---- integrate
     @ti.func
-    def step_chunk(self, src, ib, j, target, moving, wind: ti.template(), watch: ti.template()):
+    def step_chunk(self, src, ib, j, target, moving, wind: ti.template(), watch: ti.template(),
+                   contacts: ti.template()):
         """Chunk (ib, j) through the integration: gravity, drag and wind (seed eq. 3), the
         grid's springs with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), the
         hand, collision projection (Mueller et al. 2007): Euler.advance's physics, lane by
-        lane. With constraints, also the chunk's flag: a spring predicted near a threshold."""
+        lane."""
         n = ti.static(self.n)
         prm, md = self.params, self.model
         dst = 1 - src
@@ -374,15 +393,6 @@ class Lanes:
             f0 += c * nx
             f1 += c * ny
             f2 += c * nz
-        near = ti.zero(x0) - 1.0
-        lim = ti.cast(1e9, self.real)
-        if ti.static(watch):
-            # the smallest strain that matters (Provot's limit or the tear threshold), squared
-            if ti.static(self.provot):
-                lim = prm.strain_limit[None]
-            if prm.tear_strain[None] > 0:
-                lim = ti.min(lim, prm.tear_strain[None])
-            lim = (1.0 + lim - LIMIT_MARGIN) ** 2
         for k, o in ti.static(enumerate(self.stencil)):
             di, dj, fam = ti.static(o[0], o[1], o[2])
             L = self.real(o[3])
@@ -400,10 +410,6 @@ class Lanes:
             mask = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
             if ti.static(self.constrained):
                 mask *= self.alive[k, ib, j]
-                if ti.static(watch and fam != Family.BEND):
-                    # where the spring will be after this substep, to first order
-                    px, py, pz = dx + h * du, dy + h * dv, dz + h * dw
-                    near = ti.max(near, ti.select(mask > 0, px * px + py * py + pz * pz - lim * L * L, -1.0))
             a *= mask
             f0 += a * dx
             f1 += a * dy
@@ -420,18 +426,73 @@ class Lanes:
             n0, n1, n2 = ti.select(hm, (g0 - x0) / h, n0), ti.select(hm, (g1 - x1) / h, n1), \
                 ti.select(hm, (g2 - x2) / h, n2)
             y0, y1, y2 = ti.select(hm, g0, y0), ti.select(hm, g1, y1), ti.select(hm, g2, y2)
-        if ti.static(self.features.ground or self.features.spheres):
+        if ti.static(contacts and (self.features.ground or self.features.spheres)):
             y0, y1, y2, n0, n1, n2 = self.collide_lanes(y0, y1, y2, n0, n1, n2, w > 0, mu)
         out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
         for k in ti.static(range(6)):
             self.s[dst, k, gi, gj] = out[k][1]
-        if ti.static(watch):
-            if near.max() > 0:
-                self.flag[ib, j] = 1
-                ti.atomic_add(self.n_flag[None], 1)
-                self.col_flag[j] = 1
-            else:
-                self.flag[ib, j] = 0
+
+    @ti.func
+    def flag_threshold(self):
+        """(1 + the smallest strain that matters - LIMIT_MARGIN)^2: Provot's limit or the tear
+        threshold, whichever is lower."""
+        prm = self.params
+        lim = ti.cast(1e9, self.real)
+        if ti.static(self.provot):
+            lim = prm.strain_limit[None]
+        if prm.tear_strain[None] > 0:
+            lim = ti.min(lim, prm.tear_strain[None])
+        return (1.0 + lim - LIMIT_MARGIN) ** 2
+
+    @ti.func
+    def flag_chunk(self, b, ib, j, lim):
+        """Flag chunk (ib, j) if one of its in-plane springs, as integrated, is within
+        LIMIT_MARGIN of a threshold: only those chunks are visited by Provot's sweeps and the
+        tear search (padding lanes, rows past n, have no springs to watch)."""
+        n = ti.static(self.n)
+        gi, gj = ib + GHOST, j + GHOST
+        x0, x1, x2 = self.s[b, X, gi, gj], self.s[b, Y, gi, gj], self.s[b, Z, gi, gj]
+        near = ti.zero(x0) - 1.0
+        for k, o in ti.static(enumerate(self.stencil)):
+            di, dj, fam = ti.static(o[0], o[1], o[2])
+            if ti.static(fam != Family.BEND):
+                L = self.real(o[3])
+                q, jq = gi + di, gj + dj
+                dx = x0 - self.s[b, X, q, jq]
+                dy = x1 - self.s[b, Y, q, jq]
+                dz = x2 - self.s[b, Z, q, jq]
+                mask = (self.inside[di + GHOST, ib] * self.inside[GHOST, ib]
+                        * ti.select(0 <= j + dj < n, 1.0, 0.0) * self.alive[k, ib, j])
+                near = ti.max(near, ti.select(mask > 0, dx * dx + dy * dy + dz * dz - lim * L * L, -1.0))
+        if near.max() > 0:
+            self.flag[ib, j] = 1
+            ti.atomic_add(self.n_flag[None], 1)
+            self.col_flag[j] = 1
+        else:
+            self.flag[ib, j] = 0
+
+    @ti.func
+    def collide_pass(self, b, par: ti.template()):
+        """Ground and sphere contacts after Provot's limit (as Physics.collide_pass): every
+        chunk, then the extras."""
+        mu = self.params.friction[None]
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for ib, j in ti.ndrange(self.R, self.n):
+            gi, gj = ib + GHOST, j + GHOST
+            y0, y1, y2, n0, n1, n2 = self.collide_lanes(
+                self.s[b, X, gi, gj], self.s[b, Y, gi, gj], self.s[b, Z, gi, gj],
+                self.s[b, VX, gi, gj], self.s[b, VY, gi, gj], self.s[b, VZ, gi, gj],
+                self.w[gi, gj] > 0, mu)
+            out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
+            for k in ti.static(range(6)):
+                self.s[b, out[k][0], gi, gj] = out[k][1]
+        ti.loop_config(serialize=True)
+        for p in range(self.P0, self.model.live_particles[None]):
+            if self.hand.moves_freely(self.model.w, p):
+                xo, vo = self.physics.collide_particle(self.ex_x[b, p - self.P0],
+                                                       self.ex_v[b, p - self.P0], mu)
+                self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = xo, vo
 
     @ti.func
     def collide_lanes(self, x0, x1, x2, v0, v1, v2, moving, mu):
@@ -446,7 +507,7 @@ class Lanes:
 
     # ---- the extras: springs off the lanes, particles made by splits
     @ti.func
-    def extras_step(self, src, target, moving, wind: ti.template()):
+    def extras_step(self, src, target, moving, wind: ti.template(), contacts: ti.template()):
         """The springs the lanes do not hold (re-pointed or duplicated by a split) add their
         force to both ends: a grid end takes the impulse the Euler update would give it
         (h w F to v, and h^2 w F to x unless explicit), then is projected out of colliders
@@ -481,7 +542,8 @@ class Lanes:
                             vn += h * w * fp
                             if not explicit:
                                 xn += h * h * w * fp
-                            xn, vn = self.physics.collide_particle(xn, vn, mu)
+                            if ti.static(contacts):
+                                xn, vn = self.physics.collide_particle(xn, vn, mu)
                             self.put(dst, p, xn, vn)
                     else:
                         self.ex_f[p - self.P0] += fp
@@ -499,7 +561,8 @@ class Lanes:
                     fp += wind_coefficient(nn[0], nn[1], nn[2], vp[0], vp[1], vp[2],
                                            prm.wind[None], prm.wind_coeff[None]) * nn
                 xo, vo = euler_update(xp, vp, fp, md.w[p], h, explicit)
-                xo, vo = self.physics.collide_particle(xo, vo, mu)
+                if ti.static(contacts):
+                    xo, vo = self.physics.collide_particle(xo, vo, mu)
             elif hand.held[p] and moving:
                 xo = target + hand.offset[p]
                 vo = (xo - xp) / h
