@@ -35,7 +35,7 @@ class Euler:
         # swept test and stay on the scalar paths.
         arch = ti.lang.impl.current_cfg().arch
         width = (lane_width(arch, m.real, m.n)
-                 if m.grid_stencil and not f.boxes and getattr(physics, "allow_lanes", True) else None)
+                 if m.grid_stencil and not f.boxes and physics.allow_lanes else None)
         self.lanes = Lanes(physics, m.grid_stencil, width, g) if width else None
         self.f = None if self.fused or self.lanes else g.vector(3, m.real, m.capacity)  # forces (N)
         # the second state buffer of `advance`; with lanes only a solver whose lanes were

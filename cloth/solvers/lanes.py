@@ -300,7 +300,7 @@ class Lanes:
         if ti.static(par):
             ti.loop_config(serialize=False)
         for ib, j in ti.ndrange(self.R, self.n):
-            self.step_chunk(src, ib, j, target, moving, wind, watch, not late)
+            self.step_chunk(src, ib, j, target, moving, wind, not late)
         if ti.static(self.constrained):
             self.extras_step(src, target, moving, wind, not late)
         self.exchange(dst, 0, 6, par, False)
@@ -363,8 +363,7 @@ class Lanes:
 
     # ---- integrate
     @ti.func
-    def step_chunk(self, src, ib, j, target, moving, wind: ti.template(), watch: ti.template(),
-                   contacts: ti.template()):
+    def step_chunk(self, src, ib, j, target, moving, wind: ti.template(), contacts: ti.template()):
         """Chunk (ib, j) through the integration: gravity, drag and wind (seed eq. 3), the
         grid's springs with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), the
         hand, collision projection (Mueller et al. 2007): Euler.advance's physics, lane by
@@ -612,17 +611,14 @@ class Lanes:
                     mp = wp * cf * d[e]
                     self.s[b, e, gi, gj] += mp
                     self.s[b, 3 + e, gi, gj] += mp / h
+                crossing = False            # the far end is the next lane's row ib + di - R
                 if ti.static(di > 0):
-                    if ib + di >= R:        # the far end is the next lane's row ib + di - R
-                        for e in ti.static(range(3)):
-                            mv = shift(-wq * cf * d[e], 1)
-                            self.s[b, e, gi + di - R, jq] += mv
-                            self.s[b, 3 + e, gi + di - R, jq] += mv / h
-                    else:
-                        for e in ti.static(range(3)):
-                            mv = -wq * cf * d[e]
-                            self.s[b, e, q, jq] += mv
-                            self.s[b, 3 + e, q, jq] += mv / h
+                    crossing = ib + di >= R
+                if crossing:
+                    for e in ti.static(range(3)):
+                        mv = shift(-wq * cf * d[e], 1)
+                        self.s[b, e, gi + di - R, jq] += mv
+                        self.s[b, 3 + e, gi + di - R, jq] += mv / h
                 else:
                     for e in ti.static(range(3)):
                         mv = -wq * cf * d[e]
