@@ -10,6 +10,7 @@ import taichi as ti
 
 import scenes
 from cloth import Cloth, Sphere, stability
+from cloth import model
 from cloth.script import DragScript
 from helpers import mesh_problems, small
 
@@ -109,24 +110,33 @@ def test_a_grid_without_spring_lists_reports_the_same_stats():
         assert sa[key] == pytest.approx(sb[key], rel=1e-4)
 
 
-def pulled(tear_strain, ground=0.0):
+def pulled(tear_strain, ground=0.0, integrator="symplectic_euler", xpbd_iters=1):
     """The tear scene at 32 x 32 in float64 with its scripted pull: the lanes (the default)
     and the step-by-step path (lanes=False), frame by frame."""
-    sc = dataclasses.replace(scenes.load("tear"), tear_strain=tear_strain, ground=ground).validate()
+    sc = dataclasses.replace(scenes.load("tear"), tear_strain=tear_strain, ground=ground,
+                             integrator=integrator, xpbd_iters=xpbd_iters).validate()
     a, b = Cloth(sc, real=ti.f64), Cloth(sc, real=ti.f64, lanes=False)
     assert a.path().startswith("lanes") and b.path() == "step by step"
     return sc, a, b, DragScript(a, sc.drags), DragScript(b, sc.drags)
 
 
-@pytest.mark.parametrize("ground,frames", [(0.0, 45), (0.62, 25)])
-def test_provot_on_the_lanes_is_the_step_paths_limit(ground, frames):
+@pytest.mark.parametrize("ground,frames,integrator,iters,parallel", [
+    (0.0, 45, "symplectic_euler", 1, False), (0.62, 25, "symplectic_euler", 1, False),
+    (0.0, 45, "xpbd", 1, False), (0.62, 25, "xpbd", 3, True)])
+def test_provot_on_the_lanes_is_the_step_paths_limit(ground, frames, integrator, iters, parallel,
+                                                     monkeypatch):
     # the hand pulls past what the limit can hold (pins above, the hand below): Provot's
     # sweeps act every substep from frame 26 on; the lanes visit the springs in the step path's
     # colours and order, so the two stay together to round-off amplified by the pull (1e-11 m
     # after 45 frames). At 0.62 the sheet's lower rows lie on the ground while the hand pulls:
     # contacts come after the limit on both paths (from frame 26 the hand drags the sheet
-    # along the ground to strains of 0.7 and friction's stick or slip parts them)
-    sc, a, b, da, db = pulled(0.0, ground)
+    # along the ground to strains of 0.7 and friction's stick or slip parts them).
+    # XPBD on the lanes: its constraints in the step path's colours too, every spring, with
+    # lambda over 3 sweeps, and the substeps as parallel loops (one kernel a substep)
+    if parallel:
+        monkeypatch.setattr(model, "PARALLEL_MIN_LANES", 0)
+    sc, a, b, da, db = pulled(0.0, ground, integrator, iters)
+    assert a.path() == "lanes x8" + ("" if parallel else " serial")
     strain = []
     for _ in range(frames):
         for c, d in ((a, da), (b, db)):
@@ -142,12 +152,13 @@ def test_provot_on_the_lanes_is_the_step_paths_limit(ground, frames):
         assert a.positions()[: a.particle_count][free, 1].min() < ground + 0.01   # touching
 
 
-def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path():
+@pytest.mark.parametrize("integrator", ["symplectic_euler", "xpbd"])
+def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path(integrator):
     # after the first tear the two part ways (the split's extra springs are visited after the
     # grid's, not in their colour) and tearing is chaotic; what the lanes must not do is tear
     # much less: here 31 springs against 39 (79 %; at 64^2 and 128^2 in float32, 102 % and
     # 103 %, README), so at least three quarters; the mesh whole, nothing jitters
-    sc, a, b, da, db = pulled(scenes.load("tear").tear_strain)
+    sc, a, b, da, db = pulled(scenes.load("tear").tear_strain, integrator=integrator)
     for _ in range(110):
         for c, d in ((a, da), (b, db)):
             d.before_frame()

@@ -16,11 +16,11 @@ import taichi as ti
 
 from ..fields import group_of
 from ..physics import euler_update, sweep_box
-from .lanes import Lanes, lane_width
+from .lanes import OnLanes
 
 
 @ti.data_oriented
-class Euler:
+class Euler(OnLanes):
     def __init__(self, physics, g):
         self.physics = physics
         m = self.model = physics.model
@@ -33,10 +33,7 @@ class Euler:
         self.fused = not (f.strain_limit or f.tearing or f.wind)
         # On the CPU a grid runs W particles an iteration (lanes); box colliders need the
         # swept test and stay on the scalar paths.
-        arch = ti.lang.impl.current_cfg().arch
-        width = (lane_width(arch, m.real, m.n)
-                 if m.grid_stencil and not f.boxes and physics.allow_lanes else None)
-        self.lanes = Lanes(physics, m.grid_stencil, width, g) if width else None
+        self.lanes = self.make_lanes(physics, g)
         self.f = None if self.fused or self.lanes else g.vector(3, m.real, m.capacity)  # forces (N)
         # the second state buffer of `advance`; with lanes only a solver whose lanes were
         # switched off (tests compare the two) needs it
@@ -44,10 +41,6 @@ class Euler:
         self.groups = []                # fields made after the cloth's (Cloth.close frees them)
         if self.fused and self.lanes is None:
             self.x_b, self.v_b = (g.vector(3, self.real, m.capacity) for _ in range(2))
-
-    def ready(self):
-        if self.lanes is not None:
-            self.lanes.ready()
 
     def second_buffer(self):
         if self.x_b is None:
@@ -59,44 +52,17 @@ class Euler:
     def path(self):
         """'lanes xW' ('serial' when a frame is one serial kernel), 'one pass' or 'step by step'."""
         if self.lanes is not None:
-            return f"lanes x{self.lanes.W}" + (" serial" if self.lanes.serial else "")
+            return self.lanes_path()
         return "one pass" if self.fused else "step by step"
-
-    def reset(self):
-        """The topology as built again (Cloth.reset)."""
-        if self.lanes is not None:
-            self.lanes.reset()
-
-    def notify_model_changed(self, change):
-        """A tear changed the topology: the lanes' masks and extras follow."""
-        if self.lanes is not None and self.lanes.constrained:
-            self.lanes.sync(change)
 
     # ---------------------------------------------------------------- stepping
     def step_frame(self, substeps, tear, on_tear):
         """A whole frame on the lanes (False where there are none: substep by substep).
         `tear`: a spring may break; on_tear(n) applies the tear model to n candidates (the
         lanes stop after the substep that found them, and go on from the next)."""
-        ln = self.lanes
-        if ln is None:
+        if self.lanes is None:
             return False
-        f, prm = self.features, self.params
-        wind = bool(f.wind and prm.wind_blows)
-        sweeps = prm.scene.strain_iters if f.strain_limit else 0
-        tear = bool(tear and ln.tearing)
-        hand = self.hand.start_frame()
-        ln.gather(0)
-        s = 0
-        while s < substeps:
-            found = ln.run(s, substeps, hand, wind, sweeps, tear)
-            if found < 0:
-                break
-            b = (found + 1) % 2          # the state after the substep that found tears
-            ln.scatter(b)
-            on_tear(self.physics.tears.n_cand[None])    # notifies: the lanes sync
-            ln.gather(b)
-            s = found + 1
-        ln.scatter(substeps % 2)
+        self.lanes.step_frame(substeps, tear, on_tear)
         return True
 
     def substep(self, s, sweeps, tear):

@@ -62,17 +62,53 @@ def lane_width(arch, real, n):
     return w if w >= 4 else None
 
 
+class OnLanes:
+    """What a solver with a lane form (Euler, XPBD) shares: its Lanes (None where they do not
+    apply: a GPU, box colliders, lanes=False, a grid too small), kept up to date with the
+    cloth's topology."""
+
+    @staticmethod
+    def make_lanes(physics, g, xpbd=False):
+        m = physics.model
+        arch = ti.lang.impl.current_cfg().arch
+        width = (lane_width(arch, m.real, m.n) if m.grid_stencil and not physics.features.boxes
+                 and physics.allow_lanes else None)
+        return Lanes(physics, m.grid_stencil, width, g, xpbd) if width else None
+
+    def ready(self):
+        if self.lanes is not None:
+            self.lanes.ready()
+
+    def reset(self):
+        """The topology as built again (Cloth.reset)."""
+        if self.lanes is not None:
+            self.lanes.reset()
+
+    def notify_model_changed(self, change):
+        """A tear changed the topology: the lanes' masks and extras follow."""
+        if self.lanes is not None and self.lanes.constrained:
+            self.lanes.sync(change)
+
+    def lanes_path(self):
+        """'lanes xW' ('serial' when a frame is one serial kernel)."""
+        return f"lanes x{self.lanes.W}" + (" serial" if self.lanes.serial else "")
+
+
 @ti.data_oriented
 class Lanes:
-    def __init__(self, physics, stencil, width, g):
+    def __init__(self, physics, stencil, width, g, xpbd=False):
         self.physics, self.stencil = physics, stencil
+        self.xpbd = xpbd                # XPBD's substep (solvers/xpbd.py) instead of Euler's
         self.model, self.state, self.params = physics.model, physics.state, physics.params
         self.hand = physics.hand
         f = self.features = physics.features
         m = self.model
         n, W = m.n, width
+        # chunk colours agree across lanes when R is a multiple of their period: 2 for the
+        # parity of a row, 4 for XPBD's bend colours (the parity of row // 2)
+        period = 4 if xpbd and any(abs(o[0]) == 2 for o in stencil) else 2
         R = -(-n // W)
-        R += R % 2                      # even: chunk colours (ib mod 2) agree across lanes
+        R += -R % period
         self.n, self.W, self.R = n, W, R
         real = self.real = m.real
         self.serial = m.loops.lanes
@@ -100,6 +136,14 @@ class Lanes:
         slot = {(o[0], o[1]): k for k, o in enumerate(stencil) if o[2] != Family.BEND}
         self.limit_order = [(slot[d], ax) for d, ax in (((1, 0), 0), ((0, 1), 1), ((1, 1), 0),
                                                          ((1, -1), 0)) if d in slot]
+        # XPBD's colours, the step-by-step path's order (cloth/grid.py): (stencil slot, axis,
+        # block: colours alternate every `block` rows or columns); every spring, bend included
+        allslot = {(o[0], o[1]): k for k, o in enumerate(stencil)}
+        self.solve_order = [(allslot[d], ax, bl) for d, ax, bl in (
+            ((1, 0), 0, 1), ((0, 1), 1, 1), ((1, 1), 0, 1), ((1, -1), 0, 1), ((2, 0), 0, 2),
+            ((0, 2), 1, 2)) if d in allslot] if xpbd else []
+        if xpbd:                        # lambda, carried across a substep's sweeps
+            self.lam = g.vector(W, real, (len(self.solve_order), R, n))
         if self.constrained:
             O = len(stencil)
             self.alive = g.vector(W, real, (O, R, n))    # 1 while the stencil spring is uncut
@@ -114,6 +158,8 @@ class Lanes:
             self.n_ex = g.field(ti.i32, ())
             self.spring_of = g.field(ti.i32, (max(1, len(self.forward)), self.P0))
             self.found = g.field(ti.i32, ())
+            if xpbd:
+                self.ex_lam = g.field(real, max(1, m.spring_capacity))
         self.extra_springs = []         # python mirror of ex_springs
         self.extra_set = set()
 
@@ -240,28 +286,51 @@ class Lanes:
                 st.x[p], st.v[p] = self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0]
 
     # ---- running substeps
-    def run(self, start, substeps, hand, wind, sweeps, tear):
+    def step_frame(self, substeps, tear, on_tear):
+        """A whole frame (Euler.step_frame, XPBD.step_frame). `tear`: a spring may break;
+        on_tear(n) applies the tear model to n candidates (the lanes stop after the substep
+        that found them, scatter, and go on from the next once the topology is synced)."""
+        f, prm = self.features, self.params
+        wind = bool(f.wind and prm.wind_blows)
+        sweeps = prm.scene.strain_iters if f.strain_limit else 0
+        iters = prm.scene.xpbd_iters if self.xpbd else 0
+        tear = bool(tear and self.tearing)
+        hand = self.hand.start_frame()
+        self.gather(0)
+        s = 0
+        while s < substeps:
+            found = self.run(s, substeps, hand, wind, sweeps, tear, iters)
+            if found < 0:
+                break
+            b = (found + 1) % 2          # the state after the substep that found tears
+            self.scatter(b)
+            on_tear(self.physics.tears.n_cand[None])    # notifies: the lanes sync
+            self.gather(b)
+            s = found + 1
+        self.scatter(substeps % 2)
+
+    def run(self, start, substeps, hand, wind, sweeps, tear, iters=0):
         """Substeps start .. substeps-1 from buffer start % 2; returns the substep after which
         tear candidates wait (its state in buffer (s + 1) % 2), or -1 at the frame's end."""
         a, b = hand if hand is not None else (np.zeros(3), np.zeros(3))
         a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
         moving = int(hand is not None)
         if self.serial:
-            return self.frame(start, substeps, a, b, moving, wind, sweeps, tear)
+            return self.frame(start, substeps, a, b, moving, wind, sweeps, tear, iters)
         for s in range(start, substeps):
-            if self.one_substep(s, substeps, a, b, moving, wind, sweeps, tear):
+            if self.one_substep(s, substeps, a, b, moving, wind, sweeps, tear, iters):
                 return s
         return -1
 
     @ti.kernel
     def frame(self, start: ti.i32, substeps: ti.i32, a: ti.types.vector(3, ti.f64),
               b: ti.types.vector(3, ti.f64), moving: ti.i32, wind: ti.template(),
-              sweeps: ti.template(), tear: ti.template()) -> ti.i32:
+              sweeps: ti.template(), tear: ti.template(), iters: ti.template()) -> ti.i32:
         """Substeps of a frame in one serial kernel, for cloths so small that a parallel launch
         a substep would cost more than the work; stops after a substep that found tears."""
         s, found = start, -1
         while s < substeps and found < 0:
-            self.substep(s, substeps, a, b, moving, wind, sweeps, tear, False)
+            self.substep(s, substeps, a, b, moving, wind, sweeps, tear, iters, False)
             if ti.static(tear):
                 if self.found[None] > 0:
                     found = s
@@ -271,9 +340,9 @@ class Lanes:
     @ti.kernel
     def one_substep(self, s: ti.i32, substeps: ti.i32, a: ti.types.vector(3, ti.f64),
                     b: ti.types.vector(3, ti.f64), moving: ti.i32, wind: ti.template(),
-                    sweeps: ti.template(), tear: ti.template()) -> ti.i32:
+                    sweeps: ti.template(), tear: ti.template(), iters: ti.template()) -> ti.i32:
         """One substep with parallel loops over the chunks (large cloths); 1 if tears wait."""
-        self.substep(s, substeps, a, b, moving, wind, sweeps, tear, True)
+        self.substep(s, substeps, a, b, moving, wind, sweeps, tear, iters, True)
         r = 0
         if ti.static(tear):
             r = ti.cast(self.found[None] > 0, ti.i32)
@@ -281,8 +350,9 @@ class Lanes:
 
     @ti.func
     def substep(self, s, substeps, a, b, moving, wind: ti.template(), sweeps: ti.template(),
-                tear: ti.template(), par: ti.template()):
-        """The passes of one substep (module docstring), reading buffer s % 2."""
+                tear: ti.template(), iters: ti.template(), par: ti.template()):
+        """The passes of one substep (module docstring), reading buffer s % 2; iters > 0:
+        XPBD's (the prediction, then `iters` sweeps of its constraints)."""
         src = s % 2
         dst = 1 - src
         frac = ti.cast(s + 1, ti.f64) / ti.cast(substeps, ti.f64)   # as Hand.at_substep, in float64
@@ -290,8 +360,9 @@ class Lanes:
         # flag chunks near a threshold only where a pass reads the flags (a cloth that can
         # tear, with tear_strain 0 and no Provot limit, as the app compiles drape, does not)
         watch = ti.static(self.constrained and (sweeps > 0 or tear))
-        # with Provot's limit, contacts come after it (cloth/passes.py's order), else at once
-        late = ti.static(sweeps > 0 and (self.features.ground or self.features.spheres))
+        # after Provot's limit or XPBD's constraints, contacts come last (cloth/passes.py's
+        # order), else with the integration
+        late = ti.static((sweeps > 0 or self.xpbd) and (self.features.ground or self.features.spheres))
         if ti.static(watch):
             self.n_flag[None] = 0
             ti.loop_config(serialize=True)
@@ -303,7 +374,9 @@ class Lanes:
             self.step_chunk(src, ib, j, target, moving, wind, not late)
         if ti.static(self.constrained):
             self.extras_step(src, target, moving, wind, not late)
-        self.exchange(dst, 0, 6, par, False)
+        self.exchange(dst, 0, 6, par, False, True)
+        if ti.static(self.xpbd):
+            self.xpbd_sweeps(dst, iters, par)
         if ti.static(watch):
             lim = self.flag_threshold()
             if ti.static(par):
@@ -317,11 +390,11 @@ class Lanes:
             else:                       # inside the frame's serial loop: a loop, compiled once
                 for _ in range(sweeps):
                     self.limit_sweep(dst, par)
-            if ti.static(late):
-                self.collide_pass(dst, par)
-                self.exchange(dst, 0, 6, par, False)
-            else:
-                self.exchange(dst, 0, 6, par, True)
+        if ti.static(late):
+            self.collide_pass(dst, par)
+            self.exchange(dst, 0, 6, par, False, True)
+        elif ti.static(sweeps > 0):
+            self.exchange(dst, 0, 6, par, True, True)
         if ti.static(tear):
             self.find_tears(dst)
 
@@ -332,23 +405,22 @@ class Lanes:
         if ti.static(par):              # a parallel loop a colour: unrolled
             for k, axis in ti.static(self.limit_order):
                 for c in ti.static(range(2)):
+                    self.before_colour(dst, k, 3, True)
                     self.limit_colour(dst, k, axis, c, par)
-                    self.exchange(dst, 0, 3, par, True)
         elif self.n_flag[None] > 0:     # serial: a loop, the colour's body compiled once;
             for k, axis in ti.static(self.limit_order):    # nothing flagged, nothing to do
                 for c in range(2):
+                    self.before_colour(dst, k, 3, True)
                     self.limit_colour(dst, k, axis, c, par)
-                    self.exchange(dst, 0, 3, par, True)
-        self.limit_extras(dst)
-        if self.n_ex[None] > 0:         # the extras moved grid ends: the next sweep reads ghosts
-            self.exchange(dst, 0, 3, par, True)
+        self.limit_extras(dst)          # (grid ends it moves: in the next exchange's columns)
 
     @ti.func
     def exchange(self, b, k0: ti.template(), k1: ti.template(), par: ti.template(),
-                 near: ti.template()):
+                 near: ti.template(), below: ti.template()):
         """Each lane's copy of its neighbours' edge rows, shifted by one lane: below lane l's
         first row sit lane l-1's last rows, above its last row lane l+1's first. near: only
-        the columns a constraint pass can have moved (a flagged chunk's and its neighbours')."""
+        the columns a constraint pass can have moved (a flagged chunk's and its neighbours').
+        below=False: the rows above only (all a colour pass reads: its springs point up)."""
         R = ti.static(self.R)
         ti.loop_config(serialize=True)
         for k, e, j in ti.ndrange((k0, k1), GHOST, self.n):
@@ -358,8 +430,16 @@ class Lanes:
                       + self.col_flag[ti.min(j + 1, self.n - 1)]) > 0
             if go:
                 gj = j + GHOST
-                self.s[b, k, e, gj] = shift(self.s[b, k, R + e, gj], 1)
+                if ti.static(below):
+                    self.s[b, k, e, gj] = shift(self.s[b, k, R + e, gj], 1)
                 self.s[b, k, R + GHOST + e, gj] = shift(self.s[b, k, GHOST + e, gj], -1)
+
+    @ti.func
+    def before_colour(self, b, k: ti.template(), comps: ti.template(), near: ti.template()):
+        """The ghosts a colour of stencil spring k reads: none for a spring along the row
+        (di = 0: both ends in the chunk's lane), else the rows above, as they are now."""
+        if ti.static(self.stencil[k][0] > 0):
+            self.exchange(b, 0, comps, False, near, False)
 
     # ---- integrate
     @ti.func
@@ -392,7 +472,8 @@ class Lanes:
             f0 += c * nx
             f1 += c * ny
             f2 += c * nz
-        for k, o in ti.static(enumerate(self.stencil)):
+        # the springs as forces; XPBD predicts with the external forces alone
+        for k, o in ti.static(enumerate(self.stencil if not self.xpbd else [])):
             di, dj, fam = ti.static(o[0], o[1], o[2])
             L = self.real(o[3])
             q, jq = gi + di, gj + dj
@@ -486,12 +567,13 @@ class Lanes:
             out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
             for k in ti.static(range(6)):
                 self.s[b, out[k][0], gi, gj] = out[k][1]
-        ti.loop_config(serialize=True)
-        for p in range(self.P0, self.model.live_particles[None]):
-            if self.hand.moves_freely(self.model.w, p):
-                xo, vo = self.physics.collide_particle(self.ex_x[b, p - self.P0],
-                                                       self.ex_v[b, p - self.P0], mu)
-                self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = xo, vo
+        if ti.static(self.constrained):
+            ti.loop_config(serialize=True)
+            for p in range(self.P0, self.model.live_particles[None]):
+                if self.hand.moves_freely(self.model.w, p):
+                    xo, vo = self.physics.collide_particle(self.ex_x[b, p - self.P0],
+                                                           self.ex_v[b, p - self.P0], mu)
+                    self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = xo, vo
 
     @ti.func
     def collide_lanes(self, x0, x1, x2, v0, v1, v2, moving, mu):
@@ -510,7 +592,8 @@ class Lanes:
         """The springs the lanes do not hold (re-pointed or duplicated by a split) add their
         force to both ends: a grid end takes the impulse the Euler update would give it
         (h w F to v, and h^2 w F to x unless explicit), then is projected out of colliders
-        again; the extras integrate as the lanes do (Euler, hand, contacts)."""
+        again; the extras integrate as the lanes do (Euler, hand, contacts). Under XPBD only
+        the prediction: its sweeps (xpbd_extras) handle these springs."""
         md, prm, hand, st = self.model, self.params, self.hand, self.state
         dst = 1 - src
         h = prm.dt[None]
@@ -519,33 +602,34 @@ class Lanes:
         ti.loop_config(serialize=True)
         for k in range(md.live_particles[None] - self.P0):
             self.ex_f[k] = ti.zero(self.ex_f[k])
-        ti.loop_config(serialize=True)
-        for e in range(self.n_ex[None]):
-            s = self.ex_springs[e]
-            if md.spring_alive[s]:
-                pa, pb = md.spring_a[s], md.spring_b[s]
-                xa, va = self.get(src, pa)
-                xb, vb = self.get(src, pb)
-                L = md.spring_L[s]
-                kk, kds = self.physics.spring_k_kd(s)
-                d, dv = xa - xb, va - vb
-                c = spring_coefficient(d[0], d[1], d[2], dv[0], dv[1], dv[2], kk, kds, L,
-                                       push_only(md.spring_family[s], self.features.membrane))
-                for end in ti.static(range(2)):
-                    p = pa if end == 0 else pb
-                    fp = c * d if end == 0 else -c * d
-                    if p < self.P0:
-                        w = hand.inv_mass(md.w, p)
-                        if w > 0:
-                            xn, vn = self.get(dst, p)
-                            vn += h * w * fp
-                            if not explicit:
-                                xn += h * h * w * fp
-                            if ti.static(contacts):
-                                xn, vn = self.physics.collide_particle(xn, vn, mu)
-                            self.put(dst, p, xn, vn)
-                    else:
-                        self.ex_f[p - self.P0] += fp
+        if ti.static(not self.xpbd):       # XPBD: the constraint sweeps move them
+            ti.loop_config(serialize=True)
+            for e in range(self.n_ex[None]):
+                s = self.ex_springs[e]
+                if md.spring_alive[s]:
+                    pa, pb = md.spring_a[s], md.spring_b[s]
+                    xa, va = self.get(src, pa)
+                    xb, vb = self.get(src, pb)
+                    L = md.spring_L[s]
+                    kk, kds = self.physics.spring_k_kd(s)
+                    d, dv = xa - xb, va - vb
+                    c = spring_coefficient(d[0], d[1], d[2], dv[0], dv[1], dv[2], kk, kds, L,
+                                           push_only(md.spring_family[s], self.features.membrane))
+                    for end in ti.static(range(2)):
+                        p = pa if end == 0 else pb
+                        fp = c * d if end == 0 else -c * d
+                        if p < self.P0:
+                            w = hand.inv_mass(md.w, p)
+                            if w > 0:
+                                xn, vn = self.get(dst, p)
+                                vn += h * w * fp
+                                if not explicit:
+                                    xn += h * h * w * fp
+                                if ti.static(contacts):
+                                    xn, vn = self.physics.collide_particle(xn, vn, mu)
+                                self.put(dst, p, xn, vn)
+                        else:
+                            self.ex_f[p - self.P0] += fp
         ti.loop_config(serialize=True)
         for p in range(self.P0, md.live_particles[None]):
             xp, vp = self.ex_x[src, p - self.P0], self.ex_v[src, p - self.P0]
@@ -567,6 +651,169 @@ class Lanes:
                 vo = (xo - xp) / h
             self.ex_x[dst, p - self.P0], self.ex_v[dst, p - self.P0] = xo, vo
 
+    # ---- a colour's chunks and a spring's two ends
+    def colour_span(self, axis, block):
+        """The loop over a colour's chunks: half the rows (axis 0) or half the columns."""
+        if axis == 0:
+            return self.R // 2, self.n
+        return self.R, block * (-(-self.n // (2 * block)))
+
+    @ti.func
+    def colour_chunk(self, a, bb, c, axis: ti.template(), block: ti.template()):
+        """Chunk (ib, j) of colour c at loop index (a, bb): rows (or columns) in blocks of
+        `block`, colour c holding blocks c, c + 2, ... (j may pass n: the caller skips it)."""
+        ib, j = 2 * block * (a // block) + block * c + a % block, bb
+        if ti.static(axis == 1):
+            ib, j = a, 2 * block * (bb // block) + block * c + bb % block
+        return ib, j
+
+    @ti.func
+    def move_ends(self, b, k: ti.template(), ib, j, cf, dx, dy, dz, wp, wq, h):
+        """Stencil spring k of chunk (ib, j) moves its ends by wp cf x12 and -wq cf x12,
+        positions and velocities (v += dx / h); a far end in the next lane (a lane's last
+        rows) is written there, one lane on, into its first rows."""
+        R = ti.static(self.R)
+        di, dj = ti.static(self.stencil[k][0], self.stencil[k][1])
+        gi, gj = ib + GHOST, j + GHOST
+        q, jq = gi + di, gj + dj
+        d = ti.static([dx, dy, dz])
+        for e in ti.static(range(3)):
+            mp = wp * cf * d[e]
+            self.s[b, e, gi, gj] += mp
+            self.s[b, 3 + e, gi, gj] += mp / h
+        crossing = False            # the far end is the next lane's row ib + di - R
+        if ti.static(di > 0):
+            crossing = ib + di >= R
+        if crossing:
+            for e in ti.static(range(3)):
+                mv = shift(-wq * cf * d[e], 1)
+                self.s[b, e, gi + di - R, jq] += mv
+                self.s[b, 3 + e, gi + di - R, jq] += mv / h
+        else:
+            for e in ti.static(range(3)):
+                mv = -wq * cf * d[e]
+                self.s[b, e, q, jq] += mv
+                self.s[b, 3 + e, q, jq] += mv / h
+
+    # ---- XPBD's constraints (solvers/xpbd.py)
+    @ti.func
+    def xpbd_sweeps(self, b, iters: ti.template(), par: ti.template()):
+        """`iters` Gauss-Seidel sweeps of XPBD's distance constraints over every stencil
+        spring in the step-by-step path's colours and order, then the extras' springs;
+        lambda starts from 0 each substep (Macklin et al. 2019's small steps: iters = 1)."""
+        keep = ti.static(iters > 1)
+        if ti.static(keep):
+            for r, ib, j in ti.ndrange(ti.static(len(self.solve_order)), self.R, self.n):
+                self.lam[r, ib, j] = ti.zero(self.lam[r, ib, j])
+            if ti.static(self.constrained):
+                ti.loop_config(serialize=True)
+                for e in range(self.n_ex[None]):
+                    self.ex_lam[self.ex_springs[e]] = 0.0
+        # (positions and velocities: the dampers read the far end's)
+        if ti.static(par):              # a parallel loop a colour: unrolled
+            for _ in ti.static(range(iters)):
+                for r in ti.static(range(len(self.solve_order))):
+                    for c in ti.static(range(2)):
+                        self.before_colour(b, self.solve_order[r][0], 6, False)
+                        self.xpbd_colour(b, r, c, keep, par)
+                self.xpbd_extras(b, keep)
+        else:                           # serial: loops, each colour's body compiled once
+            for _ in range(iters):
+                for r in ti.static(range(len(self.solve_order))):
+                    for c in range(2):
+                        self.before_colour(b, self.solve_order[r][0], 6, False)
+                        self.xpbd_colour(b, r, c, keep, par)
+                self.xpbd_extras(b, keep)
+        self.exchange(b, 0, 6, par, False, True)      # every ghost, for the passes after
+
+    @ti.func
+    def xpbd_colour(self, b, r: ti.template(), c, keep: ti.template(), par: ti.template()):
+        """Colour c of solve_order[r]: XPBD's update (Macklin et al. 2016, eq. 18, with the
+        damping of eq. 26) for each spring, both ends, positions and velocities (v += dx / h:
+        XPBD's v = (x - x0) / h kept as a sum). The alive mask is the spring's share of a torn
+        edge, scaling k and kd; a far end in the next lane is written one lane on."""
+        n = ti.static(self.n)
+        k, axis, block = ti.static(self.solve_order[r])
+        di, dj, fam = ti.static(self.stencil[k][0], self.stencil[k][1], self.stencil[k][2])
+        L = self.real(self.stencil[k][3])
+        prm = self.params
+        h = prm.dt[None]
+        kk = spring_stiffness(prm.k_family[None][fam], fam, L, self.features.membrane)
+        stiff = kk > 0
+        kk = ti.max(kk, EPS)
+        alpha = 1.0 / (kk * h * h)      # alpha~ = compliance / h^2, compliance = 1 / k
+        gamma = prm.kd[None] / (kk * h)     # eq. 26: alpha~ beta h with beta = kd
+        span = ti.static(self.colour_span(axis, block))
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for a, bb in ti.ndrange(span[0], span[1]):
+            ib, j = self.colour_chunk(a, bb, c, axis, block)
+            if j < n:
+                gi, gj = ib + GHOST, j + GHOST
+                q, jq = gi + di, gj + dj
+                dx = self.s[b, X, gi, gj] - self.s[b, X, q, jq]
+                dy = self.s[b, Y, gi, gj] - self.s[b, Y, q, jq]
+                dz = self.s[b, Z, gi, gj] - self.s[b, Z, q, jq]
+                du = self.s[b, VX, gi, gj] - self.s[b, VX, q, jq]
+                dv = self.s[b, VY, gi, gj] - self.s[b, VY, q, jq]
+                dw = self.s[b, VZ, gi, gj] - self.s[b, VZ, q, jq]
+                l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
+                inv = ti.rsqrt(l2)
+                C = l2 * inv - L
+                rate = h * (du * dx + dv * dy + dw * dz) * inv     # u . (x - x0), both ends
+                wp, wq = self.w[gi, gj], self.w[q, jq]
+                share = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+                if ti.static(self.constrained):
+                    share *= self.alive[k, ib, j]
+                ok = (share > 0) & (wp + wq > 0)
+                if ti.static(fam == Family.BEND and self.features.membrane):
+                    ok = ok & (C <= 0)           # a bend spring that only pushes
+                lam = ti.zero(dx)
+                if ti.static(keep):
+                    lam = self.lam[r, ib, j]
+                # dlambda = (-C - alpha~ lambda - gamma rate) / ((1 + gamma)(w1 + w2) + alpha~),
+                # with k and kd scaled by the share (alpha~ / share): multiplied through by it
+                dl = (share * (-C) - alpha * lam - share * gamma * rate) / (
+                    (1.0 + gamma) * (wp + wq) * share + alpha)
+                dl = ti.select(ok, dl, 0.0) * ti.select(stiff, 1.0, 0.0)
+                if ti.static(keep):
+                    self.lam[r, ib, j] = lam + dl
+                self.move_ends(b, k, ib, j, dl * inv, dx, dy, dz, wp, wq, h)
+
+    @ti.func
+    def xpbd_extras(self, b, keep: ti.template()):
+        """XPBD's update for the springs off the lanes, one by one (as XPBD.solve_spring)."""
+        if ti.static(self.constrained):
+            md, hand = self.model, self.hand
+            h = self.params.dt[None]
+            ti.loop_config(serialize=True)
+            for e in range(self.n_ex[None]):
+                s = self.ex_springs[e]
+                if md.spring_alive[s]:
+                    pa, pb = md.spring_a[s], md.spring_b[s]
+                    wa, wb = hand.inv_mass(md.w, pa), hand.inv_mass(md.w, pb)
+                    xa, va = self.get(b, pa)
+                    xb, vb = self.get(b, pb)
+                    L = md.spring_L[s]
+                    k, kd = self.physics.spring_k_kd(s)
+                    d = xa - xb
+                    l = d.norm()
+                    if push_only(md.spring_family[s], self.features.membrane) > 0 and l > L:
+                        k = 0.0 * k
+                    if l > 1e-12 and k > 0 and wa + wb > 0:
+                        alpha = 1.0 / (k * h * h)
+                        gamma = kd / (k * h)
+                        u = d / l
+                        lam = 0.0 * l
+                        if ti.static(keep):
+                            lam = self.ex_lam[s]
+                        dl = (-(l - L) - alpha * lam - gamma * u.dot(h * (va - vb))) / (
+                            (1.0 + gamma) * (wa + wb) + alpha)
+                        if ti.static(keep):
+                            self.ex_lam[s] = lam + dl
+                        self.put(b, pa, xa + wa * dl * u, va + wa * dl * u / h)
+                        self.put(b, pb, xb - wb * dl * u, vb - wb * dl * u / h)
+
     # ---- Provot's limit
     @ti.func
     def limit_colour(self, b, k: ti.template(), axis: ti.template(), c, par: ti.template()):
@@ -577,21 +824,17 @@ class Lanes:
         (Provot's velocity correction). A spring whose far end lies in the next lane (the last
         row of a lane) writes that end's move to the next lane's first row, one lane on."""
         n = ti.static(self.n)
-        R = ti.static(self.R)
         di, dj, fam = ti.static(self.stencil[k][0], self.stencil[k][1], self.stencil[k][2])
         L = self.real(self.stencil[k][3])
         h = self.params.dt[None]
         tau = self.params.strain_limit[None]
         lmax = (1.0 + tau) * L
-        span_i = R // 2 if ti.static(axis == 0) else R
-        span_j = n if ti.static(axis == 0) else (n + 1 - c) // 2
+        span = ti.static(self.colour_span(axis, 1))
         if ti.static(par):
             ti.loop_config(serialize=False)
-        for a, bb in ti.ndrange(span_i, span_j):
-            ib, j = 2 * a + c, bb
-            if ti.static(axis == 1):
-                ib, j = a, 2 * bb + c
-            if self.flag[ib, j]:
+        for a, bb in ti.ndrange(span[0], span[1]):
+            ib, j = self.colour_chunk(a, bb, c, axis, 1)
+            if j < n and self.flag[ib, j]:
                 gi, gj = ib + GHOST, j + GHOST
                 q, jq = gi + di, gj + dj
                 dx = self.s[b, X, gi, gj] - self.s[b, X, q, jq]
@@ -606,24 +849,7 @@ class Lanes:
                 # strain_correction: dc = -(l - lmax) / (l (w_p + w_q)) x_pq
                 cf = ti.select((over > 0) & (valid > 0) & (wp + wq > 0),
                                -over * inv / ti.max(wp + wq, EPS), 0.0)
-                d = ti.static([dx, dy, dz])
-                for e in ti.static(range(3)):
-                    mp = wp * cf * d[e]
-                    self.s[b, e, gi, gj] += mp
-                    self.s[b, 3 + e, gi, gj] += mp / h
-                crossing = False            # the far end is the next lane's row ib + di - R
-                if ti.static(di > 0):
-                    crossing = ib + di >= R
-                if crossing:
-                    for e in ti.static(range(3)):
-                        mv = shift(-wq * cf * d[e], 1)
-                        self.s[b, e, gi + di - R, jq] += mv
-                        self.s[b, 3 + e, gi + di - R, jq] += mv / h
-                else:
-                    for e in ti.static(range(3)):
-                        mv = -wq * cf * d[e]
-                        self.s[b, e, q, jq] += mv
-                        self.s[b, 3 + e, q, jq] += mv / h
+                self.move_ends(b, k, ib, j, cf, dx, dy, dz, wp, wq, h)
 
     @ti.func
     def limit_extras(self, b):

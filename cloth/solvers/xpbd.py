@@ -11,15 +11,20 @@ share a particle: parallel without races, Gauss-Seidel across colours); bend spr
 colours of their own. The spring dampers (kd) enter as XPBD's constraint damping (eq. 26 of the
 paper), so the model is the same as the other integrators'. lambda / h^2 is the spring's
 force (N), which tearing reads.
+
+On the CPU a grid runs on the SIMD lanes (solvers/lanes.py, the same colours and order) unless
+a spring may break on its constraint force (tear_force: lambda is kept on the step-by-step
+path only) or boxes need the swept test; elsewhere substep by substep.
 """
 import taichi as ti
 
 from ..model import Family
 from ..physics import push_only
+from .lanes import OnLanes
 
 
 @ti.data_oriented
-class XPBD:
+class XPBD(OnLanes):
     def __init__(self, physics, g):
         self.physics = physics
         m = self.model = physics.model
@@ -29,10 +34,26 @@ class XPBD:
         # the constraints' corrections, kept apart: v = v_predicted + dx / h instead of
         # (x - x0) / h, which in float32 loses the motion to round-off at small steps
         self.dx = g.vector(3, m.real, m.capacity)
+        self.lanes = self.make_lanes(physics, g, xpbd=True)
+
+    def path(self):
+        """'lanes xW' (as Euler.path) or 'step by step'."""
+        if self.lanes is not None and self.params.scene.tear_force <= 0:
+            return self.lanes_path()
+        return "step by step"
+
+    def step_frame(self, substeps, tear, on_tear):
+        """A frame on the lanes; False (substep by substep) without them or while springs
+        break on their constraint force."""
+        if self.lanes is None or self.params.scene.tear_force > 0:
+            return False
+        self.lanes.step_frame(substeps, tear, on_tear)
+        return True
 
     @ti.kernel
     def predict(self):
-        """v += h w F_ext, x += h v (held particles move with the hand); lambda = 0."""
+        """v += h w F_ext, x += h v (held particles move with the hand, at its velocity over
+        the substep); lambda = 0."""
         m, st, hand = self.model, self.state, self.hand
         h = self.params.dt[None]
         ti.loop_config(serialize=m.loops.light)
@@ -43,8 +64,9 @@ class XPBD:
             if hand.moves_freely(m.w, p):
                 vp += h * m.w[p] * self.physics.external_force(p, vp)
                 st.v[p], st.x[p] = vp, xp + h * vp
-            elif hand.held[p]:
-                st.x[p] = hand.goal(p)
+            elif hand.held[p]:          # its velocity this substep: the dampers read it
+                g = hand.goal(p)
+                st.v[p], st.x[p] = (g - xp) / h, g
         ti.loop_config(serialize=m.loops.light)
         for s in range(m.live_springs[None]):
             self.lam[s] = 0.0
