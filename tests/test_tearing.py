@@ -204,3 +204,41 @@ def test_an_euler_solver_made_after_a_tear_takes_the_torn_cloth_over():
         b.step()
     assert a.live_particles[None] == b.live_particles[None]
     assert np.abs(a.positions() - b.positions()).max() < 1e-5
+
+
+def test_a_tears_field_writes_leave_the_fields_as_a_full_write_would():
+    # a tear writes only the rows it touched (write_changes); the fields must then hold
+    # exactly what copying every mirror whole (write_fields) gives
+    sc = small(scenes.load("tear"), n=16)
+    c = Cloth(sc)
+    script = DragScript(c, sc.drags)
+    for _ in range(80):
+        script.before_frame()
+        c.step()
+    assert c.tearing.breaks > 10
+    fields = ("m", "w", "tri", "vt", "adj", "spring_a", "spring_b", "spring_L", "spring_family",
+              "spring_alive", "spring_share", "base_color")
+    got = {f: getattr(c.model, f).to_numpy() for f in fields}
+    c.tearing.write_fields()
+    for f in fields:
+        assert np.array_equal(got[f], getattr(c.model, f).to_numpy()), f
+    assert mesh_problems(c) == []
+
+
+def test_the_cut_after_a_split_finds_the_springs_one_by_one_checks_would():
+    # invalid() tests every spring around a split at once; valid() one at a time (the
+    # reference, also used by mesh_problems): on a mesh cut but not yet tidied they agree
+    sc = sheet(n=8, tear_strain=0.3, ks_shear=1.0, ks_bend=0.01)
+    c = Cloth(sc)
+    t = c.tearing
+    x, v = c.x.to_numpy(), c.v.to_numpy()
+    t.held = set()
+    u = c.particle_at(0.5, 0.5)
+    t.separate(u, [t.tris_of(u)[:3]], x, v)          # a copy takes part of the fan
+    structural = [s for s in range(t.springs) if t.alive[s] and t.family[s] == 0
+                  and u in t.ends[s]]
+    t.cut(structural[0])                              # bend springs through it lose their path
+    live = [s for s in range(t.springs) if t.alive[s]]
+    slow = [s for s in live if not t.valid(s)]
+    assert any(t.family[s] == 2 for s in slow) and any(t.family[s] != 2 for s in slow)
+    assert sorted(t.invalid(live)) == sorted(slow)

@@ -937,18 +937,22 @@ class Lanes:
         """Bring the lanes up to the tear model's edit: a stencil spring whose ends or life
         changed gets mask 0 (and, alive, joins the extras); springs made by the split join the
         extras. The masses and the copies' state come with the next gather."""
+        if not change.springs:
+            return
         md = self.model
         S0 = md.spring_count
         tm = self.physics.tears
-        share = md.shares()
+        springs = sorted(change.springs)
+        share = tm.share(springs)
         mask, value = [], []
-        for s in sorted(change.springs):
-            alive = bool(tm.alive[s])
-            moved = s >= S0 or (tm.ends[s] != self.orig[s]).any()
+        lives, ends, orig = tm.alive, tm.ends, self.orig     # attributes read once (Taichi's lookup)
+        for s, r in zip(springs, share):
+            alive = bool(lives[s])
+            moved = s >= S0 or (ends[s] != orig[s]).any()
             if s < S0:
                 # off the lanes once cut or moved; else its share of a torn edge (twins)
                 mask.append(s)
-                value.append(share[s] if alive and not moved else 0.0)
+                value.append(r if alive and not moved else 0.0)
             if alive and moved and s not in self.extra_set:
                 self.extra_set.add(s)
                 self.extra_springs.append(s)

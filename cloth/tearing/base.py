@@ -10,6 +10,7 @@
 """
 from dataclasses import dataclass, field
 
+import numpy as np
 import taichi as ti
 
 from ..model import Family
@@ -67,6 +68,11 @@ class TearModel:
     def reset(self):
         """After the model's reset (the topology as built): forget every tear."""
         self.breaks = 0
+
+    def share(self, springs):
+        """The springs' shares of their edges (model.spring_share) from the model's mirror
+        where it keeps one; breaking never splits an edge: 1."""
+        return np.ones(len(springs))
 
     def apply(self, n_candidates):
         """Edit the model for up to n candidates; returns a Change or None."""

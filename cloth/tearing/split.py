@@ -36,6 +36,8 @@ class VertexSplit(TearModel):
         self.held = set()
         self.splits = []            # (parent, copy) of the current apply
         self.touched = set()        # springs it re-pointed, made or cut
+        self.dirty = set()          # particles whose mass, colour or incidence rows changed
+        self.dirty_tris = set()     # triangles given a copy
 
     def reset(self):
         """Numpy mirrors of the topology as built (after the model's reset)."""
@@ -71,6 +73,10 @@ class VertexSplit(TearModel):
         state.x.to_numpy()
         state.v.to_numpy()
         self.write_fields()
+        # the same for the kernels that write an edit's rows (write_changes)
+        self.dirty, self.dirty_tris, self.touched = {0}, {0}, {0}
+        self.write_changes()
+        self.touched = set()
         state.copy_particles([0], [0])
 
     # ------------------------------------------------------------ per substep
@@ -112,7 +118,7 @@ class VertexSplit(TearModel):
                 self.stuck[s] = self.substep
         if not breaks:
             return None
-        self.write_fields()
+        self.write_changes()
         self.model.intact[None] = 0     # the grid stencil no longer describes the springs
         return Change(splits=self.splits, breaks=breaks, springs=self.touched)
 
@@ -132,7 +138,7 @@ class VertexSplit(TearModel):
                     self.breaks += 1
         if not breaks:
             return None
-        self.write_fields()
+        self.write_changes()
         self.model.intact[None] = 0
         return Change(splits=self.splits, breaks=breaks, springs=self.touched)
 
@@ -177,6 +183,8 @@ class VertexSplit(TearModel):
             self.count += 1
             x[w], v[w], self.color[w] = x[u], v[u], self.color[u]
             self.splits.append((u, w))
+            self.dirty.update((u, w))
+            self.dirty_tris.update(group)
             for t in group:
                 self.tri[t][self.tri[t] == u] = w
                 self.remove(self.vt, u, t)
@@ -215,10 +223,15 @@ class VertexSplit(TearModel):
             fans = self.fans(u)
             if len(fans) > 1:       # separating u can break the fans of its neighbours too
                 todo.extend(sorted(self.separate(u, fans[1:], x, v)))
-        for u in sorted(checked):
-            for code in list(self.adj[u][self.adj[u] >= 0]):
-                if not self.valid(code >> 1):
-                    self.cut(code >> 1)
+        rows = self.adj[np.asarray(sorted(checked), np.int64)]
+        around = np.unique(rows[rows >= 0] >> 1)
+        family = self.family[around]
+        # in-plane springs first (their rule reads only triangles), then the bend springs,
+        # whose rule reads the structural springs those cuts leave
+        for s in self.invalid(around[family != Family.BEND]):
+            self.cut(s)
+        for s in self.invalid(around[family == Family.BEND]):
+            self.cut(s)
 
     def share_mass(self, total, pieces):
         """Split a vertex's mass among its pieces in proportion to the in-plane stiffness each
@@ -294,6 +307,42 @@ class VertexSplit(TearModel):
                 return True
         return False
 
+    def invalid(self, springs):
+        """The live springs among `springs` that no longer hold, by valid's rule, all at
+        once in numpy (valid one spring at a time cost ~60 us, 80 springs a split)."""
+        s = np.asarray(springs, np.int64)
+        s = s[self.alive[s]]
+        if not len(s):
+            return []
+        a, b = self.ends[s, 0], self.ends[s, 1]
+        bend = self.family[s] == Family.BEND
+        ok = np.zeros(len(s), bool)
+        if (~bend).any():
+            ta, tb = self.vt[a[~bend]], self.vt[b[~bend]]       # (m, K) triangles, -1 none
+            both = (ta[:, :, None] >= 0) & (tb[:, None, :] >= 0)
+            shared = (ta[:, :, None] == tb[:, None, :]) & both
+            # opposite corners of two triangles sharing an edge (a quad's diagonal)
+            oa, ob = self.other_corners(ta, a[~bend]), self.other_corners(tb, b[~bend])
+            quad = (oa[:, :, None, :] == ob[:, None, :, :]).all(-1) & both
+            ok[~bend] = (shared | quad).any((1, 2))
+        if bend.any():
+            na, nb = self.structural_neighbours(a[bend]), self.structural_neighbours(b[bend])
+            ok[bend] = ((na[:, :, None] == nb[:, None, :]) & (na[:, :, None] >= 0)).any((1, 2))
+        return s[~ok].tolist()
+
+    def other_corners(self, t, v):
+        """For each triangle in t (m, K; -1 none) its two corners other than v[m], sorted."""
+        corners = self.tri[np.maximum(t, 0)]                  # (m, K, 3)
+        corners = np.where(corners == v[:, None, None], np.iinfo(np.int32).max, corners)
+        return np.sort(corners, axis=-1)[..., :2]
+
+    def structural_neighbours(self, v):
+        """Other ends of the live structural springs at each of v (m, width; -1 padded)."""
+        codes = self.adj[v]
+        s, e = np.maximum(codes, 0) >> 1, codes & 1
+        keep = (codes >= 0) & self.alive[s] & (self.family[s] == Family.STRUCTURAL)
+        return np.where(keep, self.ends[s, 1 - e], -1)
+
     # ------------------------------------------------------------ edits
     @staticmethod
     def remove(table, u, code):
@@ -314,6 +363,7 @@ class VertexSplit(TearModel):
     def repoint(self, s, e, w):
         self.touched.add(s)
         u = int(self.ends[s][e])
+        self.dirty.update((u, w))
         self.remove(self.adj, u, 2 * s + e)
         self.ends[s][e] = w
         self.add(self.adj, w, 2 * s + e)
@@ -330,6 +380,7 @@ class VertexSplit(TearModel):
             return
         self.springs += 1
         self.touched.add(d)
+        self.dirty.update((q, w))
         self.ends[d], self.family[d], self.L[d], self.alive[d] = ends, self.family[s], self.L[s], True
         # each side of the torn edge keeps half of it: k and kd halve, and the particles
         # along the edge keep the stiffness they had (w = sqrt(k/m) does not grow with a cut)
@@ -341,6 +392,7 @@ class VertexSplit(TearModel):
     def cut(self, s):
         self.touched.add(s)
         self.alive[s] = False
+        self.dirty.update(int(q) for q in self.ends[s])
         for e in (0, 1):
             self.remove(self.adj, int(self.ends[s][e]), 2 * s + e)
 
@@ -365,6 +417,62 @@ class VertexSplit(TearModel):
         c.base_color.from_numpy(self.color)
         c.live_particles[None] = self.count
         c.live_springs[None] = self.springs
+
+    def share(self, springs):
+        return self.edge_share[np.asarray(springs, np.int64)]
+
+    def write_changes(self):
+        """An edit's rows only, to the fields (write_fields copies every array whole: at
+        128 x 128 that cost 9 ms a tear): the particles, springs and triangles it touched."""
+        c = self.model
+        real = c.np_real
+        p = np.asarray(sorted(self.dirty), np.int32)
+        if len(p):
+            mass = self.mass[p]
+            w = np.where(self.pinned[p] | (mass <= 0), 0.0, 1.0 / np.maximum(mass, 1e-300))
+            self._write_particles(p, mass.astype(real), w.astype(real),
+                                  np.ascontiguousarray(self.color[p]), self.vt[p], self.adj[p])
+        s = np.asarray(sorted(self.touched), np.int32)
+        if len(s):
+            self._write_springs(s, np.ascontiguousarray(self.ends[s]), self.L[s].astype(real),
+                                self.family[s], self.alive[s].astype(np.int32),
+                                self.edge_share[s].astype(real))
+        t = np.asarray(sorted(self.dirty_tris), np.int32)
+        if len(t):
+            self._write_tris(t, np.ascontiguousarray(self.tri[t]).astype(np.int32))
+        self.dirty, self.dirty_tris = set(), set()
+        c.live_particles[None] = self.count
+        c.live_springs[None] = self.springs
+
+    @ti.kernel
+    def _write_particles(self, idx: ti.types.ndarray(), m: ti.types.ndarray(), w: ti.types.ndarray(),
+                         color: ti.types.ndarray(), vt: ti.types.ndarray(), adj: ti.types.ndarray()):
+        c = self.model
+        for k in range(idx.shape[0]):
+            p = idx[k]
+            c.m[p], c.w[p] = m[k], w[k]
+            for e in ti.static(range(3)):
+                c.base_color[p][e] = color[k, e]
+            for r in range(vt.shape[1]):
+                c.vt[p, r] = vt[k, r]
+            for r in range(adj.shape[1]):
+                c.adj[p, r] = adj[k, r]
+
+    @ti.kernel
+    def _write_springs(self, idx: ti.types.ndarray(), ends: ti.types.ndarray(), L: ti.types.ndarray(),
+                       fam: ti.types.ndarray(), alive: ti.types.ndarray(), share: ti.types.ndarray()):
+        c = self.model
+        for k in range(idx.shape[0]):
+            s = idx[k]
+            c.spring_a[s], c.spring_b[s] = ends[k, 0], ends[k, 1]
+            c.spring_L[s], c.spring_family[s] = L[k], fam[k]
+            c.spring_alive[s], c.spring_share[s] = alive[k], share[k]
+
+    @ti.kernel
+    def _write_tris(self, idx: ti.types.ndarray(), tri: ti.types.ndarray()):
+        for k in range(idx.shape[0]):
+            for e in ti.static(range(3)):
+                self.model.tri[3 * idx[k] + e] = tri[k, e]
 
     def push(self, x, v):
         """Write the mirrors, x and v (numpy, as edited by hand: tests) to the fields, and
