@@ -1,6 +1,7 @@
 """What every benchmark shares: the machine's description, frame timing after a warm-up that
 compiles every kernel, and interleaved timing (a frame of each cloth in turn, so drift on a
 shared machine hits them all alike)."""
+import argparse
 import os
 import platform
 import statistics
@@ -63,14 +64,26 @@ def interleaved(cloths, rounds):
     return {k: statistics.median(v) for k, v in times.items()}
 
 
+class Parser(argparse.ArgumentParser):
+    """A bench tool's options: a mistake is one line and exit code 2 (as main.py's)."""
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
 def run_tool(main, *args):
     """Run a `python -m bench.NAME` tool on the CPU the way main.py runs a mode: an unstable
-    simulation is one line and exit code 1, Ctrl-C exit code 130, never a traceback."""
+    simulation is one line and exit code 1, a bad scene value exit code 2, Ctrl-C exit code
+    130, never a traceback."""
     from cloth import Unstable
     from cloth.runtime import init
+    from cloth.scene import SceneError
     try:
         init("cpu")
         code = main(*args)
+    except SceneError as e:         # a bad --set: one line, as main.py says it
+        print(f"{sys.argv[0]}: {e}", file=sys.stderr)
+        code = 2
     except Unstable as e:
         print(f"{sys.argv[0]}: {e}", file=sys.stderr)
         code = 1

@@ -11,7 +11,6 @@ difference of the sampled positions (m) should shrink as n doubles; its observed
 log2 of the ratio of successive differences. Under the rope rule (k = ks / L for every spring)
 the sheet stiffens with n instead and the stretch halves at each doubling.
 """
-import argparse
 import dataclasses
 import json
 import math
@@ -20,6 +19,8 @@ import numpy as np
 
 import scenes
 from cloth import Cloth, stability
+
+from .common import Parser
 
 SAMPLES = 9                 # (u, v) sample points a side
 CASES = ("stretch", "cantilever")
@@ -94,7 +95,7 @@ def study(case, sizes, seconds, rule="membrane"):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(prog="python -m bench.refinement", description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="16,32,64,128")
     ap.add_argument("--seconds", type=float, default=4.0)
     ap.add_argument("--rule", default="membrane", choices=("membrane", "rope"))

@@ -6,7 +6,6 @@ renderer) and in the app's window (under Xvfb), read from /proc while the run go
 --stock runs Taichi's own GGUI shaders (no ui/ggui_fix.py) to show the leak it removes.
 Prints one line a run: RSS at frames 300, 1000 and the last, and the growth in between.
 """
-import argparse
 import json
 import os
 import shutil
@@ -14,6 +13,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+from .common import Parser
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MARKS = (300, 1000)
@@ -89,7 +90,7 @@ def run(kind, scene, frames, stock, tmp, timeout):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(prog="python -m bench.soak", description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=3000)
     ap.add_argument("--scene", default="tear")
     ap.add_argument("--stock", action="store_true", help="Taichi's shaders: the leak as it was")

@@ -2,9 +2,10 @@
 1. a frame with tearing off against tearing on with nothing tearing (hanging, n = 64);
 2. the frames of the tear scene's scripted rip: the slowest ones, with how many breaks.
 
-python -m bench.tearing --rip 128 [--step]: the tear scene at n x n (substeps raised as
---set n does), its scripted rip on the fast path (the SIMD lanes) and, with --step, on the
-step-by-step path: the median and slowest simulation time of the rip's frames (t = 0.3 to
+python -m bench.tearing --rip 128 [--step] [--set KEY=VALUE ...]: the tear scene at n x n
+(substeps raised as --set n does, for symplectic Euler; --set integrator=xpbd substeps=20 runs
+XPBD's small steps), its scripted rip on the fast path (the SIMD lanes) and, with --step, on
+the step-by-step path: the median and slowest simulation time of the rip's frames (t = 0.3 to
 1.8 s, kernels warm), and the torn length (breaks x spacing) at its end."""
 import dataclasses
 import statistics
@@ -55,10 +56,13 @@ def main(frames=40, rounds=3):
 RIP = (0.3, 1.8)        # the tear scene's drag: grab at 0.3 s, let go at 1.8 s
 
 
-def rip(n, lanes=True):
-    """The tear scene's rip at n x n: (frame times over RIP in ms, breaks, torn length m, path)."""
+def rip(n, lanes=True, overrides=()):
+    """The tear scene's rip at n x n (and any --set overrides): (frame times over RIP in ms,
+    breaks, torn length m, path, substeps)."""
     from cloth.stability import fit_substeps
-    sc, note = fit_substeps(scenes.load("tear").with_overrides([f"n={n}"]), ["n"])
+    pairs = [f"n={n}", *overrides]
+    sc, note = fit_substeps(scenes.load("tear").with_overrides(pairs),
+                            [p.split("=", 1)[0] for p in pairs])
     c = Cloth(sc, lanes=lanes)
     script = DragScript(c, sc.drags)
     times = []
@@ -75,22 +79,27 @@ def rip(n, lanes=True):
     return out
 
 
-def rip_table(n, step):
+def rip_table(n, step, overrides=()):
     for lanes in ((True, False) if step else (True,)):
-        times, breaks, length, path, substeps = rip(n, lanes)
-        print(f"tear {n}x{n}, {substeps} substeps, {path}: rip frames (t = {RIP[0]}-{RIP[1]} s, "
+        times, breaks, length, path, substeps = rip(n, lanes, overrides)
+        what = " ".join(overrides)
+        print(f"tear {n}x{n}{' ' + what if what else ''}, {substeps} substeps, {path}: rip frames (t = {RIP[0]}-{RIP[1]} s, "
               f"{len(times)}) median {statistics.median(times):.1f} ms, slowest "
               f"{max(times):.1f} ms; {breaks} breaks, torn length {length:.2f} m", flush=True)
 
 
 def cli(argv):
-    import argparse
-    ap = argparse.ArgumentParser(prog="python -m bench.tearing", description=__doc__.splitlines()[0])
+    from .common import Parser
+    ap = Parser(prog="python -m bench.tearing", description=__doc__.splitlines()[0])
     ap.add_argument("--rip", type=int, metavar="N", help="the tear scene's rip at N x N only")
     ap.add_argument("--step", action="store_true", help="with --rip: the step-by-step path too")
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="with --rip: scene overrides, as main.py's --set (integrator=xpbd ...)")
     a = ap.parse_args(argv)
+    if a.set and not a.rip:
+        ap.error("--set goes with --rip")
     if a.rip:
-        rip_table(a.rip, a.step)
+        rip_table(a.rip, a.step, a.set)
     else:
         main()
 

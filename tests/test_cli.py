@@ -129,6 +129,26 @@ def test_ctrl_c_keeps_a_playable_video(tmp_path):
     assert n >= 5 and rows <= n <= rows + 1      # the signal may land between the two writes
 
 
+def test_ctrl_c_in_the_middle_of_a_frame_write_lets_the_write_finish():
+    # imageio kills ffmpeg when the KeyboardInterrupt lands inside its write (the MP4 then has
+    # no index, and every frame is lost): the recorder lets the write end, then stops
+    import threading
+    from ui import record
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach only the main thread")
+    done = []
+
+    class Writer:
+        def append_data(self, image):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)            # without the guard the interrupt lands here
+            done.append(image)
+    with pytest.raises(KeyboardInterrupt):
+        record.append_frame(Writer(), "frame")
+    assert done == ["frame"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_bench_scene_writes_the_contract_json(run_main, tmp_path):
     path = tmp_path / "b.json"
     r = run_main("--bench", "--scene", "hanging", "--frames", "5", "--json", str(path))
@@ -160,3 +180,13 @@ def test_a_substeps_override_changes_the_motion(run_main, tmp_path):
     assert run_main(*base).returncode == 0
     r = run_main(*base, "--set", "substeps=2")
     assert r.returncode == 1 and "unstable" in r.stderr and "substeps=2" in r.stderr
+
+
+@pytest.mark.parametrize("args,needle", [(["--rip", "16", "--set", "bogus=1"], "unknown parameter 'bogus'"),
+                                         (["--set", "n=16"], "--set goes with --rip")])
+def test_the_tearing_bench_refuses_bad_input_in_one_line(args, needle):
+    r = subprocess.run([sys.executable, "-m", "bench.tearing", *args], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and not ln.startswith(("taichi:", "[Taichi]"))]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr
