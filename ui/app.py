@@ -382,7 +382,7 @@ class App:
                 for p in self.plots or ():
                     p.draw_canvas(w.get_canvas(), w.get_window_shape()[1])
                 if self.video:
-                    self.video.append_data(render._to_rgb8(w.get_image_buffer_as_numpy()))
+                    record.append_frame(self.video, render._to_rgb8(w.get_image_buffer_as_numpy()))
                 self.draw_panel()
                 w.show()
                 t2 = time.perf_counter()

@@ -1,6 +1,9 @@
 """Headless recording: simulate, render and write frame by frame to MP4 or GIF with imageio.
 Ctrl-C or an instability closes the file properly, so every frame written stays playable."""
+import contextlib
+import signal
 import sys
+import threading
 import time
 
 import imageio.v2 as imageio
@@ -18,6 +21,29 @@ def open_writer(path, fps):
         return imageio.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
     return imageio.get_writer(path, fps=fps, codec="libx264", quality=8,
                               pixelformat="yuv420p", macro_block_size=1)
+
+
+@contextlib.contextmanager
+def interrupt_after():
+    """Ctrl-C waits until the block is done, then raises. imageio's ffmpeg writer kills ffmpeg
+    when a KeyboardInterrupt lands inside its frame write (its generator sees a BaseException),
+    and a killed ffmpeg leaves an MP4 without its index: every frame lost, not one."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    old = signal.signal(signal.SIGINT, lambda *_: caught.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if caught:
+        raise KeyboardInterrupt
+
+
+def append_frame(writer, image):
+    with interrupt_after():
+        writer.append_data(image)
 
 
 class Progress:
@@ -116,7 +142,7 @@ def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys
             rows = driver.rows() if (stats or overlay) else []
             if overlay:
                 image = overlay(image, rows)
-            writer.append_data(image)
+            append_frame(writer, image)
             if export:
                 export.write(cloth, written)
             written += 1
