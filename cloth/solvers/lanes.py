@@ -162,6 +162,7 @@ class Lanes:
                 self.ex_lam = g.field(real, max(1, m.spring_capacity))
         self.extra_springs = []         # python mirror of ex_springs
         self.extra_set = set()
+        self.ex_synced = 0
 
     def ready(self):
         """After the fields exist: lane masks, the spring table, and the masks and extras of
@@ -179,6 +180,7 @@ class Lanes:
             return
         self.alive.fill(1.0)
         self.extra_springs, self.extra_set = [], set()
+        self.ex_synced = 0              # extra_springs[:ex_synced] are in ex_springs
         self.n_ex[None] = 0
         top, n = self.model.top, self.n
         a, b = top.springs[:, 0], top.springs[:, 1]
@@ -956,27 +958,32 @@ class Lanes:
             if alive and moved and s not in self.extra_set:
                 self.extra_set.add(s)
                 self.extra_springs.append(s)
+        # one launch: the masks, the extras' new springs and their count
+        first = self.ex_synced
+        new = np.asarray(self.extra_springs[first:] or [-1], np.int32)
+        count = 2 * len(mask)           # each spring at both its ends' chunks
         if mask:
             mask = np.asarray(mask, np.int32)
-            a, b = self.orig[mask, 0], self.orig[mask, 1]
-            self.set_mask(np.concatenate([a, b]).astype(np.int32),
-                          np.concatenate([self.slot_a[mask], self.slot_b[mask]]).astype(np.int32),
-                          np.tile(np.asarray(value, self.model.np_real), 2))
-        if self.extra_springs:
-            self.ex_springs.from_numpy(np.pad(np.asarray(self.extra_springs, np.int32),
-                                              (0, self.ex_springs.shape[0] - len(self.extra_springs))))
-            self.n_ex[None] = len(self.extra_springs)
-
-    def set_mask(self, particles, slots, values):
-        self._set_mask(particles, slots, values, len(particles))
+            parts = np.concatenate([self.orig[mask, 0], self.orig[mask, 1]]).astype(np.int32)
+            slots = np.concatenate([self.slot_a[mask], self.slot_b[mask]]).astype(np.int32)
+            values = np.tile(np.asarray(value, self.model.np_real), 2)
+        else:
+            parts, slots, values = (np.zeros(1, np.int32), np.zeros(1, np.int32),
+                                    np.zeros(1, self.model.np_real))
+        self._sync(parts, slots, values, count, new, first, len(self.extra_springs))
+        self.ex_synced = len(self.extra_springs)
 
     @ti.kernel
-    def _set_mask(self, particles: ti.types.ndarray(), slots: ti.types.ndarray(),
-                  values: ti.types.ndarray(), count: ti.i32):
+    def _sync(self, particles: ti.types.ndarray(), slots: ti.types.ndarray(),
+              values: ti.types.ndarray(), count: ti.i32, new: ti.types.ndarray(), first: ti.i32,
+              n_ex: ti.i32):
         ti.loop_config(serialize=True)
         for k in range(count):
             gi, gj, l = self.lane_of(particles[k])
             self.alive[slots[k], gi - GHOST, gj - GHOST][l] = values[k]
+        for k in range(n_ex - first):
+            self.ex_springs[first + k] = new[k]
+        self.n_ex[None] = n_ex
 
 
 @ti.func

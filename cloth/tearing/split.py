@@ -92,8 +92,10 @@ class VertexSplit(TearModel):
                  if self.stuck.get(int(cand[k]), -self.RETRY) <= self.substep - self.RETRY]
         if not fresh:
             return None
-        x, v = self.state.x.to_numpy(), self.state.v.to_numpy()
-        if not (np.isfinite(x).all() and np.isfinite(v).all()):
+        # positions only: the split's geometry reads them (the copies' velocities are the
+        # simulation's to copy, notify_model_changed)
+        x = self.state.x.to_numpy()
+        if not np.isfinite(x).all():
             return None             # blown up: the end-of-frame check reports it
         self.held = set(self.hand.ids)
         self.splits, self.touched = [], set()
@@ -111,7 +113,7 @@ class VertexSplit(TearModel):
             s = int(cand[k])
             if not self.alive[s]:
                 continue
-            if self.break_spring(s, x, v):
+            if self.break_spring(s, x, None):
                 breaks += 1
                 self.breaks += 1
             else:
@@ -181,7 +183,9 @@ class VertexSplit(TearModel):
         for group in groups:
             w = self.count
             self.count += 1
-            x[w], v[w], self.color[w] = x[u], v[u], self.color[u]
+            x[w], self.color[w] = x[u], self.color[u]
+            if v is not None:       # (edits by hand keep their own velocities: push)
+                v[w] = v[u]
             self.splits.append((u, w))
             self.dirty.update((u, w))
             self.dirty_tris.update(group)
@@ -422,57 +426,59 @@ class VertexSplit(TearModel):
         return self.edge_share[np.asarray(springs, np.int64)]
 
     def write_changes(self):
-        """An edit's rows only, to the fields (write_fields copies every array whole: at
-        128 x 128 that cost 9 ms a tear): the particles, springs and triangles it touched."""
-        c = self.model
-        real = c.np_real
-        p = np.asarray(sorted(self.dirty), np.int32)
-        if len(p):
-            mass = self.mass[p]
-            w = np.where(self.pinned[p] | (mass <= 0), 0.0, 1.0 / np.maximum(mass, 1e-300))
-            self._write_particles(p, mass.astype(real), w.astype(real),
-                                  np.ascontiguousarray(self.color[p]), self.vt[p], self.adj[p])
-        s = np.asarray(sorted(self.touched), np.int32)
-        if len(s):
-            self._write_springs(s, np.ascontiguousarray(self.ends[s]), self.L[s].astype(real),
-                                self.family[s], self.alive[s].astype(np.int32),
-                                self.edge_share[s].astype(real))
-        t = np.asarray(sorted(self.dirty_tris), np.int32)
-        if len(t):
-            self._write_tris(t, np.ascontiguousarray(self.tri[t]).astype(np.int32))
+        """An edit's rows only, to the fields, in one launch (write_fields copies every array
+        whole: at 128 x 128 that cost 9 ms a tear): the particles, springs and triangles it
+        touched, and the live counts."""
+        real = self.model.np_real
+        p = np.asarray(sorted(self.dirty), np.int64)
+        s = np.asarray(sorted(self.touched), np.int64)
+        t = np.asarray(sorted(self.dirty_tris), np.int64)
+        mass = self.mass[p]
+        w = np.where(self.pinned[p] | (mass <= 0), 0.0, 1.0 / np.maximum(mass, 1e-300))
+
+        def ids(idx):               # an empty set is one index -1, which the kernel skips
+            return idx.astype(np.int32) if len(idx) else np.full(1, -1, np.int32)
+
+        def rows(a, idx):           # (and a row to go with it)
+            return np.ascontiguousarray(a[idx] if len(idx) else a[:1])
+        self._write_rows(ids(p), mass.astype(real) if len(p) else np.zeros(1, real),
+                         w.astype(real) if len(p) else np.zeros(1, real),
+                         rows(self.color, p), rows(self.vt, p), rows(self.adj, p),
+                         ids(s), rows(self.ends, s), rows(self.L, s).astype(real),
+                         rows(self.family, s), rows(self.alive, s).astype(np.int32),
+                         rows(self.edge_share, s).astype(real),
+                         ids(t), rows(self.tri, t).astype(np.int32), self.count, self.springs)
         self.dirty, self.dirty_tris = set(), set()
-        c.live_particles[None] = self.count
-        c.live_springs[None] = self.springs
 
     @ti.kernel
-    def _write_particles(self, idx: ti.types.ndarray(), m: ti.types.ndarray(), w: ti.types.ndarray(),
-                         color: ti.types.ndarray(), vt: ti.types.ndarray(), adj: ti.types.ndarray()):
+    def _write_rows(self, p: ti.types.ndarray(), m: ti.types.ndarray(), w: ti.types.ndarray(),
+                    color: ti.types.ndarray(), vt: ti.types.ndarray(), adj: ti.types.ndarray(),
+                    s: ti.types.ndarray(), ends: ti.types.ndarray(), L: ti.types.ndarray(),
+                    fam: ti.types.ndarray(), alive: ti.types.ndarray(), share: ti.types.ndarray(),
+                    t: ti.types.ndarray(), tri: ti.types.ndarray(), count: ti.i32, springs: ti.i32):
         c = self.model
-        for k in range(idx.shape[0]):
-            p = idx[k]
-            c.m[p], c.w[p] = m[k], w[k]
-            for e in ti.static(range(3)):
-                c.base_color[p][e] = color[k, e]
-            for r in range(vt.shape[1]):
-                c.vt[p, r] = vt[k, r]
-            for r in range(adj.shape[1]):
-                c.adj[p, r] = adj[k, r]
-
-    @ti.kernel
-    def _write_springs(self, idx: ti.types.ndarray(), ends: ti.types.ndarray(), L: ti.types.ndarray(),
-                       fam: ti.types.ndarray(), alive: ti.types.ndarray(), share: ti.types.ndarray()):
-        c = self.model
-        for k in range(idx.shape[0]):
-            s = idx[k]
-            c.spring_a[s], c.spring_b[s] = ends[k, 0], ends[k, 1]
-            c.spring_L[s], c.spring_family[s] = L[k], fam[k]
-            c.spring_alive[s], c.spring_share[s] = alive[k], share[k]
-
-    @ti.kernel
-    def _write_tris(self, idx: ti.types.ndarray(), tri: ti.types.ndarray()):
-        for k in range(idx.shape[0]):
-            for e in ti.static(range(3)):
-                self.model.tri[3 * idx[k] + e] = tri[k, e]
+        for k in range(p.shape[0]):
+            q = p[k]
+            if q >= 0:
+                c.m[q], c.w[q] = m[k], w[k]
+                for e in ti.static(range(3)):
+                    c.base_color[q][e] = color[k, e]
+                for r in range(vt.shape[1]):
+                    c.vt[q, r] = vt[k, r]
+                for r in range(adj.shape[1]):
+                    c.adj[q, r] = adj[k, r]
+        for k in range(s.shape[0]):
+            q = s[k]
+            if q >= 0:
+                c.spring_a[q], c.spring_b[q] = ends[k, 0], ends[k, 1]
+                c.spring_L[q], c.spring_family[q] = L[k], fam[k]
+                c.spring_alive[q], c.spring_share[q] = alive[k], share[k]
+        for k in range(t.shape[0]):
+            if t[k] >= 0:
+                for e in ti.static(range(3)):
+                    c.tri[3 * t[k] + e] = tri[k, e]
+        c.live_particles[None] = count
+        c.live_springs[None] = springs
 
     def push(self, x, v):
         """Write the mirrors, x and v (numpy, as edited by hand: tests) to the fields, and
