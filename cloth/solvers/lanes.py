@@ -181,7 +181,9 @@ class Lanes:
         self.alive.fill(1.0)
         self.extra_springs, self.extra_set = [], set()
         self.ex_synced = 0              # extra_springs[:ex_synced] are in ex_springs
-        self.n_ex[None] = 0
+        # n_ex = 0 through sync's kernel: compiled now, not in the frame of the first tear
+        one = np.zeros(1, np.int32)
+        self._sync(one, one, np.zeros(1, self.model.np_real), 0, one - 1, 0, 0)
         top, n = self.model.top, self.n
         a, b = top.springs[:, 0], top.springs[:, 1]
         self.orig = top.springs.copy()
