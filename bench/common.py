@@ -2,6 +2,7 @@
 compiles every kernel, and interleaved timing (a frame of each cloth in turn, so drift on a
 shared machine hits them all alike)."""
 import argparse
+import gc
 import os
 import platform
 import statistics
@@ -23,6 +24,10 @@ def machine():
 def time_frames(cloth, frames, warmup=3, profile=False):
     """Per-frame wall times (ms) of cloth.step(), synchronised, after `warmup` frames; with
     `profile` (Taichi started with kernel_profiler) the kernel profile of the timed frames."""
+    # cloths dropped earlier are freed by the cyclic collector whenever it runs, and freeing a
+    # cloth's fields makes Taichi compile the live kernels again (about a second): now,
+    # before the warm-up frames, not in a timed one
+    gc.collect()
     script = DragScript(cloth, cloth.scene.drags)
     times = []
     for k in range(warmup + frames):

@@ -8,6 +8,7 @@ XPBD's small steps), its scripted rip on the fast path (the SIMD lanes) and, wit
 the step-by-step path: the median and slowest simulation time of the rip's frames (t = 0.3 to
 1.8 s, kernels warm), and the torn length (breaks x spacing) at its end."""
 import dataclasses
+import gc
 import statistics
 import time
 
@@ -32,6 +33,7 @@ def main(frames=40, rounds=3):
     print(f"hanging 64x64, {base.substeps} substeps: tearing off {a:.2f} ms/frame, on but "
           f"nothing tearing {b:.2f} ms/frame: x{b / a:.3f} (medians of {rounds} x {frames} frames)")
 
+    gc.collect()                       # the hanging cloths' fields, before this one's (time_frames)
     sc = scenes.load("tear")
     c = Cloth(sc)
     script = DragScript(c, sc.drags)
@@ -63,6 +65,7 @@ def rip(n, lanes=True, overrides=()):
     pairs = [f"n={n}", *overrides]
     sc, note = fit_substeps(scenes.load("tear").with_overrides(pairs),
                             [p.split("=", 1)[0] for p in pairs])
+    gc.collect()
     c = Cloth(sc, lanes=lanes)
     script = DragScript(c, sc.drags)
     times = []

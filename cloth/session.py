@@ -27,8 +27,22 @@ class Session:
         self.load(scene)
 
     def load(self, scene):
+        self.drop_cloth()
         self.scene = scene
         self.cloth = Cloth(scene, seed=self.seed, interactive=self.interactive)
+
+    def close(self):
+        self.drop_cloth()
+
+    def drop_cloth(self):
+        """Free the cloth a reset or a scene switch replaces, now: left to the garbage
+        collector, its fields went whenever a collection ran, and freeing a field tree makes
+        Taichi compile the live cloth's kernels again (a stall of about a second, some frames
+        after the switch, in the middle of a drag)."""
+        old = getattr(self, "cloth", None)
+        if old is not None:
+            self.cloth = None
+            old.close()
 
     def apply(self, kind, **data):
         if kind not in TYPES:

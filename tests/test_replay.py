@@ -56,3 +56,22 @@ def test_a_run_without_events_differs_so_the_test_can_fail():
     for _ in range(30):
         plain.step()
     assert not np.array_equal(plain.cloth.positions(), want[29])
+
+
+def test_a_reset_or_scene_switch_frees_the_cloth_it_replaces_at_once():
+    # left to the garbage collector, the old cloth's fields went at some later collection,
+    # and freeing a field tree makes Taichi compile the live kernels again: a stall of about
+    # a second in the middle of the next drag. The session frees it when it replaces it.
+    import gc
+    s = Session(scenes.load("hanging"), loader=scenes.load)
+    old = s.cloth
+    s.step()
+    s.apply("scene", name="tear")
+    assert old.groups == [] and s.cloth is not old
+    s.step()
+    before = s.cloth
+    s.apply("reset")
+    assert before.groups == []
+    gc.collect()                     # nothing left for the collector to free
+    s.step()
+    assert s.cloth.stats()["finite"]

@@ -305,6 +305,7 @@ class App:
         sc = scenes.load(les.scene)
         sc = sc.with_overrides(list(les.sets)) if les.sets else sc
         self.lesson = les
+        self.session.close()            # the old cloths' fields now (Session.drop_cloth)
         if les.compare:
             self.session = Copies(sc, parse(les.compare, sc), seed=self.args.seed,
                                   interactive=True, loader=scenes.load)

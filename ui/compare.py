@@ -45,6 +45,7 @@ class CopySession(Session):
         super().__init__(scene, **kw)
 
     def load(self, scene):
+        self.drop_cloth()
         self.scene = scene
         own = scene.with_overrides(self.overrides) if self.overrides else scene
         self.cloth = Cloth(own, seed=self.seed, interactive=self.interactive)
@@ -61,6 +62,10 @@ class Copies:
         self.frozen = {}            # copy -> what happened to it ("blew up at frame N")
         self.events = []
         self.place()
+
+    def close(self):
+        for s in self.sessions:
+            s.drop_cloth()
 
     @property
     def cloths(self):
