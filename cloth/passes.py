@@ -34,7 +34,7 @@ class Physics:
         self.real = model.real
         self.features = model.features
         self.tears = None
-        self.allow_lanes = True     # Cloth(lanes=False): Euler grids stay on the step-by-step path
+        self.allow_lanes = True     # Cloth(lanes=False): Euler and XPBD grids stay step by step
         # positions before the constraints, for correct_velocities
         self.x_pre = g.vector(3, model.real, model.capacity) if model.features.strain_limit else None
         self.bad = g.field(ti.i32, ())

@@ -43,7 +43,7 @@ class Unstable(RuntimeError):
 
 class Cloth:
     """A cloth built from a scene (or any Topology). `interactive`: compile wind and tearing
-    so the app's sliders can switch them on. `lanes=False` keeps an Euler grid off the SIMD
+    so the app's sliders can switch them on. `lanes=False` keeps an Euler or XPBD grid off the SIMD
     lanes (solvers/lanes.py), on the step-by-step path: the reference the benchmarks and tests
     compare the lanes with."""
 

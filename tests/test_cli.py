@@ -147,6 +147,13 @@ def test_ctrl_c_in_the_middle_of_a_frame_write_lets_the_write_finish():
         record.append_frame(Writer(), "frame")
     assert done == ["frame"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # where Ctrl-C is ignored (a job started in the background), the write stays uninterrupted
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        record.append_frame(Writer(), "again")
+        assert done == ["frame", "again"] and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def test_bench_scene_writes_the_contract_json(run_main, tmp_path):

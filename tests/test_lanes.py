@@ -156,8 +156,9 @@ def test_provot_on_the_lanes_is_the_step_paths_limit(ground, frames, integrator,
 def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path(integrator):
     # after the first tear the two part ways (the split's extra springs are visited after the
     # grid's, not in their colour) and tearing is chaotic; what the lanes must not do is tear
-    # much less: here 31 springs against 39 (79 %; at 64^2 and 128^2 in float32, 102 % and
-    # 103 %, README), so at least three quarters; the mesh whole, nothing jitters
+    # much less: here (symplectic Euler) 31 springs against 39, 79 %; at 128^2 in float32 97 %,
+    # and 86 % and 101 % under XPBD at 40 and 20 substeps (README, Speed); so at least three
+    # quarters; the mesh whole, nothing jitters
     sc, a, b, da, db = pulled(scenes.load("tear").tear_strain, integrator=integrator)
     for _ in range(110):
         for c, d in ((a, da), (b, db)):

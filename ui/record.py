@@ -28,17 +28,18 @@ def interrupt_after():
     """Ctrl-C waits until the block is done, then raises. imageio's ffmpeg writer kills ffmpeg
     when a KeyboardInterrupt lands inside its frame write (its generator sees a BaseException),
     and a killed ffmpeg leaves an MP4 without its index: every frame lost, not one."""
-    if threading.current_thread() is not threading.main_thread():
+    old = signal.getsignal(signal.SIGINT) if threading.current_thread() is threading.main_thread() else None
+    if not callable(old):           # another thread, Ctrl-C ignored, or a handler outside Python
         yield
         return
     caught = []
-    old = signal.signal(signal.SIGINT, lambda *_: caught.append(True))
+    signal.signal(signal.SIGINT, lambda *_: caught.append(True))
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
-    if caught:
-        raise KeyboardInterrupt
+    if caught:                      # the handler that was there gets it now
+        signal.raise_signal(signal.SIGINT)
 
 
 def append_frame(writer, image):
@@ -157,7 +158,11 @@ def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys
         print(f"\ninterrupted: {written} frames kept in {out}", file=log)
         code = EXIT_INTERRUPTED
     finally:
-        writer.close()
+        try:
+            with interrupt_after():     # a second Ctrl-C waits for ffmpeg to finish the file
+                writer.close()
+        except KeyboardInterrupt:
+            code = EXIT_INTERRUPTED
         if stats:
             stats.close()
         if export:

@@ -19,7 +19,8 @@ class SolverInfo:
     colour: tuple           # plot colour (RGB 0-255); its +provot variant is drawn lighter
     module: str             # cloth.solvers.<module>
     cls: str                # the class there (one instance per cloth serves each name)
-    forces_only: bool       # one force evaluation a step: the grid fast paths (stencil, lanes) apply
+    forces_only: bool       # one force evaluation a step: the stencil fast paths apply (Euler's;
+                            # XPBD has lanes of its own, solvers/xpbd.py)
     reads_lists: bool       # reads the per-spring lists (no stencil-only grids)
     tears_on_force: bool    # can break a spring on its constraint force (tear_force)
     order: int              # order of accuracy

@@ -1,10 +1,12 @@
-"""Symplectic (or explicit) Euler on a grid, W particles at a time (SIMD lanes on the CPU), with
-the constraints and tears of the step-by-step path: the same passes, in a faster form.
+"""Symplectic (or explicit) Euler and XPBD on a grid, W particles at a time (SIMD lanes on the
+CPU), with the constraints and tears of the step-by-step path: the same passes, in a faster
+form.
 
 Taichi's CPU backend compiles one particle per loop iteration and does not vectorise across
 iterations, but it does turn arithmetic on a W-wide ti.Vector into W-wide SIMD instructions
 (LLVM's SLP vectoriser). So here a loop iteration holds a whole "chunk": lane l of chunk
-(ib, j) is grid particle (l*R + ib, j), R = ceil(n / W) rows per lane (rounded up to even). With
+(ib, j) is grid particle (l*R + ib, j), R = ceil(n / W) rows per lane (rounded up to even, to a
+multiple of 4 for XPBD's bend colours). With
 rows striped that way, every spring of the grid stencil (di, dj) joins lane l of a chunk to lane
 l of chunk (ib + di, j + dj): whole vectors, no shuffles. Only where ib + di leaves [0, R) does
 the neighbour sit in the next lane; two ghost chunks above and below (the stencil reaches two
@@ -19,6 +21,9 @@ A substep, in the order of cloth/passes.py:
   extras      split copies made by tears live outside the grid ("extras"), and so do the springs
               a split re-pointed or duplicated: a scalar pass adds their forces (as the impulses
               they give under the Euler update) and moves the extras;
+  xpbd        (XPBD instead of the springs' forces: integrate predicts with the external
+              forces alone) every stencil spring as a compliant constraint, colour by colour in
+              the step-by-step path's order, bend springs included, then the extras' springs;
   limit       Provot's limit (Provot 1995), Gauss-Seidel over the springs in the step-by-step
               path's colours and order (cloth/grid.py: each in-plane direction split by the
               parity of a row or column), a whole chunk of lanes at a time: a spring longer than
@@ -320,7 +325,7 @@ class Lanes:
         a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
         moving = int(hand is not None)
         if self.serial:
-            return self.frame(start, substeps, a, b, moving, wind, sweeps, tear, iters)
+            return self.frame(start, substeps, a, b, moving, wind, sweeps, tear, iters > 1, iters)
         for s in range(start, substeps):
             if self.one_substep(s, substeps, a, b, moving, wind, sweeps, tear, iters):
                 return s
@@ -329,12 +334,15 @@ class Lanes:
     @ti.kernel
     def frame(self, start: ti.i32, substeps: ti.i32, a: ti.types.vector(3, ti.f64),
               b: ti.types.vector(3, ti.f64), moving: ti.i32, wind: ti.template(),
-              sweeps: ti.template(), tear: ti.template(), iters: ti.template()) -> ti.i32:
+              sweeps: ti.template(), tear: ti.template(), keep: ti.template(),
+              iters: ti.i32) -> ti.i32:
         """Substeps of a frame in one serial kernel, for cloths so small that a parallel launch
-        a substep would cost more than the work; stops after a substep that found tears."""
+        a substep would cost more than the work; stops after a substep that found tears.
+        XPBD's sweep count is a run-time loop here (the panel's slider compiles nothing; keep:
+        more than one, lambda carried across them)."""
         s, found = start, -1
         while s < substeps and found < 0:
-            self.substep(s, substeps, a, b, moving, wind, sweeps, tear, iters, False)
+            self.substep(s, substeps, a, b, moving, wind, sweeps, tear, iters, keep, False)
             if ti.static(tear):
                 if self.found[None] > 0:
                     found = s
@@ -346,7 +354,7 @@ class Lanes:
                     b: ti.types.vector(3, ti.f64), moving: ti.i32, wind: ti.template(),
                     sweeps: ti.template(), tear: ti.template(), iters: ti.template()) -> ti.i32:
         """One substep with parallel loops over the chunks (large cloths); 1 if tears wait."""
-        self.substep(s, substeps, a, b, moving, wind, sweeps, tear, iters, True)
+        self.substep(s, substeps, a, b, moving, wind, sweeps, tear, iters, iters > 1, True)
         r = 0
         if ti.static(tear):
             r = ti.cast(self.found[None] > 0, ti.i32)
@@ -354,7 +362,8 @@ class Lanes:
 
     @ti.func
     def substep(self, s, substeps, a, b, moving, wind: ti.template(), sweeps: ti.template(),
-                tear: ti.template(), iters: ti.template(), par: ti.template()):
+                tear: ti.template(), iters: ti.template(), keep: ti.template(),
+                par: ti.template()):
         """The passes of one substep (module docstring), reading buffer s % 2; iters > 0:
         XPBD's (the prediction, then `iters` sweeps of its constraints)."""
         src = s % 2
@@ -380,7 +389,7 @@ class Lanes:
             self.extras_step(src, target, moving, wind, not late)
         self.exchange(dst, 0, 6, par, False, True)
         if ti.static(self.xpbd):
-            self.xpbd_sweeps(dst, iters, par)
+            self.xpbd_sweeps(dst, iters, keep, par)
         if ti.static(watch):
             lim = self.flag_threshold()
             if ti.static(par):
@@ -701,11 +710,12 @@ class Lanes:
 
     # ---- XPBD's constraints (solvers/xpbd.py)
     @ti.func
-    def xpbd_sweeps(self, b, iters: ti.template(), par: ti.template()):
+    def xpbd_sweeps(self, b, iters: ti.template(), keep: ti.template(), par: ti.template()):
         """`iters` Gauss-Seidel sweeps of XPBD's distance constraints over every stencil
         spring in the step-by-step path's colours and order, then the extras' springs;
-        lambda starts from 0 each substep (Macklin et al. 2019's small steps: iters = 1)."""
-        keep = ti.static(iters > 1)
+        lambda starts from 0 each substep (Macklin et al. 2019's small steps: iters = 1) and
+        is kept across sweeps where keep (iters > 1). iters: a Python int where the sweeps are
+        parallel loops (unrolled), a run-time value in the serial frame kernel."""
         if ti.static(keep):
             for r, ib, j in ti.ndrange(ti.static(len(self.solve_order)), self.R, self.n):
                 self.lam[r, ib, j] = ti.zero(self.lam[r, ib, j])
@@ -713,7 +723,8 @@ class Lanes:
                 ti.loop_config(serialize=True)
                 for e in range(self.n_ex[None]):
                     self.ex_lam[self.ex_springs[e]] = 0.0
-        # (positions and velocities: the dampers read the far end's)
+        # before each colour its ghosts, positions and velocities (the dampers read the far
+        # end's velocity)
         if ti.static(par):              # a parallel loop a colour: unrolled
             for _ in ti.static(range(iters)):
                 for r in ti.static(range(len(self.solve_order))):

@@ -128,14 +128,14 @@ class VertexSplit(TearModel):
 
     def cut_springs(self, springs):
         """Break the given in-plane springs now (the cut tool), through the same vertex split."""
-        x, v = self.state.x.to_numpy(), self.state.v.to_numpy()
+        x = self.state.x.to_numpy()
         self.held = set(self.hand.ids)
         self.splits, self.touched = [], set()
         breaks = 0
         for s in springs:
             s = int(s)
             if s < self.springs and self.alive[s] and self.family[s] != Family.BEND and self.room():
-                if self.break_spring(s, x, v):
+                if self.break_spring(s, x, None):
                     breaks += 1
                     self.breaks += 1
         if not breaks:
@@ -173,7 +173,8 @@ class VertexSplit(TearModel):
         return True
 
     def separate(self, u, groups, x, v, far_side=lambda q: False):
-        """Give each triangle group its own copy of u (velocity copied, u's mass shared as
+        """Give each triangle group its own copy of u (position copied, and velocity where v is
+        given: from apply the simulation copies it, notify_model_changed; u's mass shared as
         share_mass says). A spring goes with the copy whose triangles hold its other end; one
         whose other end both sides hold (an edge on the new boundary) gets a twin; one held by
         no triangle (bend, the quad's other diagonal) follows `far_side`, then must stay valid."""
