@@ -72,6 +72,16 @@ def spring_coefficient(dx, dy, dz, du, dv, dw, k, kd, L, push):
 
 
 @ti.func
+def xpbd_dlambda(C, lam, rate, k, kd, h, wsum):
+    """XPBD's update of one distance constraint (Macklin et al. 2016, eq. 18) with its
+    damping (eq. 26): alpha~ = 1 / (k h^2), gamma = kd / (k h) (alpha = 1/k, beta = kd),
+    dlambda = (-C - alpha~ lambda - gamma rate) / ((1 + gamma) wsum + alpha~), rate = u . (x - x0)."""
+    alpha = 1.0 / (k * h * h)
+    gamma = kd / (k * h)
+    return (-C - alpha * lam - gamma * rate) / ((1.0 + gamma) * wsum + alpha)
+
+
+@ti.func
 def spring_force(x1, x2, v1, v2, k, kd, L, push):
     """Force on particle 1 of a Hooke spring with damper (seed eq. 4), as a vector."""
     x12, v12 = x1 - x2, v1 - v2

@@ -48,7 +48,8 @@ import taichi as ti
 
 from ..model import Family
 from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
-                       sphere_contact, spring_coefficient, spring_stiffness, wind_coefficient)
+                       sphere_contact, spring_coefficient, spring_stiffness, wind_coefficient,
+                       xpbd_dlambda)
 from ..tearing.base import Change
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
@@ -167,7 +168,6 @@ class Lanes:
                 self.ex_lam = g.field(real, max(1, m.spring_capacity))
         self.extra_springs = []         # python mirror of ex_springs
         self.extra_set = set()
-        self.ex_synced = 0
 
     def ready(self):
         """After the fields exist: lane masks, the spring table, and the masks and extras of
@@ -665,6 +665,14 @@ class Lanes:
             self.ex_x[dst, p - self.P0], self.ex_v[dst, p - self.P0] = xo, vo
 
     # ---- a colour's chunks and a spring's two ends
+    @ti.func
+    def across(self, b, c0: ti.template(), gi, gj, q, jq):
+        """Components c0 .. c0 + 2 (x or v) of chunk (gi, gj) minus those of (q, jq): a
+        stencil spring's x12 or v12, lane by lane."""
+        return (self.s[b, c0, gi, gj] - self.s[b, c0, q, jq],
+                self.s[b, c0 + 1, gi, gj] - self.s[b, c0 + 1, q, jq],
+                self.s[b, c0 + 2, gi, gj] - self.s[b, c0 + 2, q, jq])
+
     def colour_span(self, axis, block):
         """The loop over a colour's chunks: half the rows (axis 0) or half the columns."""
         if axis == 0:
@@ -766,12 +774,8 @@ class Lanes:
             if j < n:
                 gi, gj = ib + GHOST, j + GHOST
                 q, jq = gi + di, gj + dj
-                dx = self.s[b, X, gi, gj] - self.s[b, X, q, jq]
-                dy = self.s[b, Y, gi, gj] - self.s[b, Y, q, jq]
-                dz = self.s[b, Z, gi, gj] - self.s[b, Z, q, jq]
-                du = self.s[b, VX, gi, gj] - self.s[b, VX, q, jq]
-                dv = self.s[b, VY, gi, gj] - self.s[b, VY, q, jq]
-                dw = self.s[b, VZ, gi, gj] - self.s[b, VZ, q, jq]
+                dx, dy, dz = self.across(b, X, gi, gj, q, jq)
+                du, dv, dw = self.across(b, VX, gi, gj, q, jq)
                 l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
                 inv = ti.rsqrt(l2)
                 C = l2 * inv - L
@@ -816,14 +820,11 @@ class Lanes:
                     if push_only(md.spring_family[s], self.features.membrane) > 0 and l > L:
                         k = 0.0 * k
                     if l > 1e-12 and k > 0 and wa + wb > 0:
-                        alpha = 1.0 / (k * h * h)
-                        gamma = kd / (k * h)
                         u = d / l
                         lam = 0.0 * l
                         if ti.static(keep):
                             lam = self.ex_lam[s]
-                        dl = (-(l - L) - alpha * lam - gamma * u.dot(h * (va - vb))) / (
-                            (1.0 + gamma) * (wa + wb) + alpha)
+                        dl = xpbd_dlambda(l - L, lam, u.dot(h * (va - vb)), k, kd, h, wa + wb)
                         if ti.static(keep):
                             self.ex_lam[s] = lam + dl
                         self.put(b, pa, xa + wa * dl * u, va + wa * dl * u / h)
@@ -852,9 +853,7 @@ class Lanes:
             if j < n and self.flag[ib, j]:
                 gi, gj = ib + GHOST, j + GHOST
                 q, jq = gi + di, gj + dj
-                dx = self.s[b, X, gi, gj] - self.s[b, X, q, jq]
-                dy = self.s[b, Y, gi, gj] - self.s[b, Y, q, jq]
-                dz = self.s[b, Z, gi, gj] - self.s[b, Z, q, jq]
+                dx, dy, dz = self.across(b, X, gi, gj, q, jq)
                 l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
                 inv = ti.rsqrt(l2)
                 over = l2 * inv - lmax
@@ -912,9 +911,7 @@ class Lanes:
                     di, dj = ti.static(o[0], o[1])
                     L = self.real(o[3])
                     q, jq = gi + di, gj + dj
-                    dx = self.s[b, X, gi, gj] - self.s[b, X, q, jq]
-                    dy = self.s[b, Y, gi, gj] - self.s[b, Y, q, jq]
-                    dz = self.s[b, Z, gi, gj] - self.s[b, Z, q, jq]
+                    dx, dy, dz = self.across(b, X, gi, gj, q, jq)
                     l2 = dx * dx + dy * dy + dz * dz
                     valid = (self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
                              * self.alive[k, ib, j])

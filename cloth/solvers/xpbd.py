@@ -19,7 +19,7 @@ path only) or boxes need the swept test; elsewhere substep by substep.
 import taichi as ti
 
 from ..model import Family
-from ..physics import push_only
+from ..physics import push_only, xpbd_dlambda
 from .lanes import OnLanes
 
 
@@ -84,13 +84,9 @@ class XPBD(OnLanes):
         if push_only(m.spring_family[s], self.physics.features.membrane) > 0 and l > L:
             k = 0.0 * k                            # a bend spring that only pushes: inactive
         if l > 1e-12 and k > 0 and wa + wb > 0:
-            alpha = 1.0 / (k * h * h)               # alpha~ = compliance / h^2
             u = x12 / l
-            # the damper kd as constraint damping (Macklin et al. 2016, eq. 26):
-            # gamma = alpha beta / h with alpha = 1/k, beta = kd
-            gamma = kd / (k * h)
             rate = u.dot(h * (v[a] - v[b]) + self.dx[a] - self.dx[b])   # u . (x - x0)
-            dl = (-(l - L) - alpha * self.lam[s] - gamma * rate) / ((1.0 + gamma) * (wa + wb) + alpha)
+            dl = xpbd_dlambda(l - L, self.lam[s], rate, k, kd, h, wa + wb)
             x[a] += wa * dl * u
             x[b] -= wb * dl * u
             self.dx[a] += wa * dl * u
