@@ -36,7 +36,9 @@ def display():
 
 
 def lines(path):
-    return [json.loads(x) for x in open(path).read().splitlines() if x.strip()] if os.path.exists(path) else []
+    """The rows written so far (a row still being written is left for the next read)."""
+    text = open(path).read() if os.path.exists(path) else ""
+    return [json.loads(x) for x in text[: text.rfind("\n") + 1].splitlines() if x.strip()]
 
 
 def window_pixel(scene, point, w, h):
@@ -91,6 +93,10 @@ def test_drag_in_a_real_window_tears_the_cloth_and_replays(display, tmp_path):
         x, y = window_pixel(sc, bottom + np.array([0, 0.02, 0]), 640, 480)
         before = lines(stats)[-1]
         drag_down(env, wid, x, y, 8)
+        # hold on until a frame reports the tear: a loaded machine draws few frames a second
+        deadline = time.time() + 60
+        while lines(stats)[-1]["torn"] == 0 and time.time() < deadline and p.poll() is None:
+            time.sleep(0.3)
         pulled = lines(stats)[-1]
         xdotool(env, "mouseup", "1")
         time.sleep(0.5)
@@ -101,7 +107,9 @@ def test_drag_in_a_real_window_tears_the_cloth_and_replays(display, tmp_path):
             p.kill()
     assert p.returncode == 0, p.stderr.read()
     assert before["torn"] == 0
-    assert pulled["torn"] > 0, "the drag did not tear the cloth"     # the tear scene tears
+    rows = lines(stats)                                              # the tear scene tears
+    assert pulled["torn"] > 0, (f"the drag did not tear the cloth: {len(rows)} frames, "
+                                f"largest strain {max(r['max_strain'] for r in rows):.3f}")
     assert pulled["finite"]
 
     # the recorded input replays headless to the same motion, frame by frame
