@@ -116,7 +116,10 @@ def test_ctrl_c_keeps_a_playable_video(tmp_path):
     p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--headless",
                           "--scene", "hanging", "--frames", "5000", "--out", str(out),
                           "--width", "96", "--height", "64", "--stats", str(stats)],
-                         stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                         stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                         # a runner started in the background ignores Ctrl-C, and so would
+                         # the child (by design: see the next test); a terminal's user does not
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and (not stats.exists() or len(stats.read_text().splitlines()) < 5):
         time.sleep(0.2)
@@ -143,17 +146,18 @@ def test_ctrl_c_in_the_middle_of_a_frame_write_lets_the_write_finish():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.05)            # without the guard the interrupt lands here
             done.append(image)
-    with pytest.raises(KeyboardInterrupt):
-        record.append_frame(Writer(), "frame")
-    assert done == ["frame"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    # where Ctrl-C is ignored (a job started in the background), the write stays uninterrupted
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)   # as in a terminal
     try:
+        with pytest.raises(KeyboardInterrupt):
+            record.append_frame(Writer(), "frame")
+        assert done == ["frame"]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        # where Ctrl-C is ignored (a job started in the background), the write stays uninterrupted
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         record.append_frame(Writer(), "again")
         assert done == ["frame", "again"] and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGINT, inherited)
 
 
 def test_bench_scene_writes_the_contract_json(run_main, tmp_path):
