@@ -24,18 +24,27 @@ class Session:
         self.events = []
         self.tick = 0                   # simulated frames since the start, across resets
         self.orbit = None               # the latest camera event, for replays
+        self.starts = 0                 # resets and scene loads so far (the app re-frames on one)
         self.load(scene)
 
     def load(self, scene):
         self.drop_cloth()
         self.scene = scene
         self.cloth = Cloth(scene, seed=self.seed, interactive=self.interactive)
+        self.starts += 1
+
+    def reset(self):
+        """Back to the scene's start in the same cloth: Cloth.reset undoes the tears, the hand
+        and the values set since, and the run from there is a new cloth's bit for bit; the
+        compiled kernels stay (a new cloth compiles its own: seconds on the tear scene)."""
+        self.cloth.reset()
+        self.starts += 1
 
     def close(self):
         self.drop_cloth()
 
     def drop_cloth(self):
-        """Free the cloth a reset or a scene switch replaces, now: left to the garbage
+        """Free the cloth a scene switch replaces, now: left to the garbage
         collector, its fields went whenever a collection ran, and freeing a field tree makes
         Taichi compile the live cloth's kernels again (a stall of about a second, some frames
         after the switch, in the middle of a drag)."""
@@ -62,7 +71,7 @@ class Session:
             values = {k: tuple(v) if isinstance(v, list) else v for k, v in data["values"].items()}
             c.set_params(dataclasses.replace(c.params, **values).validate())
         elif kind == "reset":
-            self.load(self.scene)
+            self.reset()
         elif kind == "scene":
             self.load(self.loader(data["name"]))
         elif kind == "camera":

@@ -129,7 +129,9 @@ class Cloth:
         self.hand.release()
         self.live.scene = None
         self.set_params(self.scene)
-        self.frame, self.time, self.topology_version = 0, 0.0, 0
+        self.frame, self.time = 0, 0.0
+        # it only grows: a renderer that drew the torn mesh sees a new version after a reset
+        self.topology_version = getattr(self, "topology_version", -1) + 1
         if self.tearing is not None:
             self.tearing.reset()
         for s in self._solvers.values():

@@ -122,7 +122,7 @@ def pulled(tear_strain, ground=0.0, integrator="symplectic_euler", xpbd_iters=1)
 
 @pytest.mark.parametrize("ground,frames,integrator,iters,parallel", [
     (0.0, 45, "symplectic_euler", 1, False), (0.62, 25, "symplectic_euler", 1, False),
-    (0.0, 45, "xpbd", 1, False), (0.62, 25, "xpbd", 3, True)])
+    (0.0, 45, "xpbd", 3, False), (0.62, 25, "xpbd", 1, True)])
 def test_provot_on_the_lanes_is_the_step_paths_limit(ground, frames, integrator, iters, parallel,
                                                      monkeypatch):
     # the hand pulls past what the limit can hold (pins above, the hand below): Provot's
@@ -132,7 +132,9 @@ def test_provot_on_the_lanes_is_the_step_paths_limit(ground, frames, integrator,
     # contacts come after the limit on both paths (from frame 26 the hand drags the sheet
     # along the ground to strains of 0.7 and friction's stick or slip parts them).
     # XPBD on the lanes: its constraints in the step path's colours too, every spring, with
-    # lambda over 3 sweeps, and the substeps as parallel loops (one kernel a substep)
+    # lambda carried over 3 sweeps (a run-time loop in the serial frame kernel), and the
+    # substeps as parallel loops (one kernel a substep; its sweeps are unrolled, and 3 of them
+    # took a minute and a half to compile, so one here)
     if parallel:
         monkeypatch.setattr(model, "PARALLEL_MIN_LANES", 0)
     sc, a, b, da, db = pulled(0.0, ground, integrator, iters)

@@ -58,7 +58,22 @@ def test_a_run_without_events_differs_so_the_test_can_fail():
     assert not np.array_equal(plain.cloth.positions(), want[29])
 
 
-def test_a_reset_or_scene_switch_frees_the_cloth_it_replaces_at_once():
+def pull(session, frames):
+    """Grab the bottom edge near a corner and pull it down and out; each frame's state."""
+    c, rows = session.cloth, []
+    for k in range(frames):
+        if k == 3:
+            p = c.particle_at(0.7, 1.0)
+            session.apply("grab", particle=p, radius=0.05)
+            anchor = c.positions()[p].astype(float)
+        if k > 3:
+            session.apply("drag", target=(anchor + [0.0, -0.03 * (k - 3), 0.03 * (k - 3)]).tolist())
+        session.step()
+        rows.append((c.positions().copy(), c.velocities().copy(), c.stats()))
+    return rows
+
+
+def test_a_scene_switch_frees_the_old_cloth_and_a_reset_restarts_the_same_one():
     # left to the garbage collector, the old cloth's fields went at some later collection,
     # and freeing a field tree makes Taichi compile the live kernels again: a stall of about
     # a second in the middle of the next drag. The session frees it when it replaces it.
@@ -68,10 +83,17 @@ def test_a_reset_or_scene_switch_frees_the_cloth_it_replaces_at_once():
     s.step()
     s.apply("scene", name="tear")
     assert old.groups == [] and s.cloth is not old
-    s.step()
-    before = s.cloth
-    s.apply("reset")
-    assert before.groups == []
     gc.collect()                     # nothing left for the collector to free
+    c = s.cloth
+    assert pull(s, 30)[-1][2]["torn"] > 0
+    s.apply("set", values={"integrator": "xpbd", "ks": 800.0, "wind": [2.0, 0.0, 1.0]})
     s.step()
-    assert s.cloth.stats()["finite"]
+    # a reset keeps the cloth and its compiled kernels (a new one compiles its own, seconds
+    # on this scene) and runs from the scene's start as a new cloth does, bit for bit
+    s.apply("reset")
+    assert s.cloth is c and c.stats()["torn"] == 0 and c.params.integrator == "symplectic_euler"
+    again = pull(s, 30)
+    fresh = pull(Session(scenes.load("tear"), loader=scenes.load), 30)
+    assert again[-1][2]["torn"] > 0
+    for k, (a, b) in enumerate(zip(again, fresh)):
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[2] == b[2], k

@@ -89,7 +89,7 @@ class App:
 
     def view_for(self, cloth):
         sc = cloth.scene
-        self.shown = cloth
+        self.shown, self.shown_starts = cloth, self.session.starts
         cp = self.copies
         self.frame = CompareFrame(cp) if cp else render.Frame(cloth)
         self.renderer = render.GGUIRenderer(self.frame, self.args.width, self.args.height,
@@ -351,7 +351,7 @@ class App:
                 s = self.session            # (a lesson from the panel brings another)
                 self.step_once = False
                 self.handle_keys()
-                if s.cloth is not self.shown:        # reset or another scene
+                if s.cloth is not self.shown or s.starts != self.shown_starts:   # reset, scene
                     self.view_for(s.cloth)
                 self.handle_mouse()
                 o = self.orbit.to_dict()

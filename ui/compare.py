@@ -73,8 +73,12 @@ class Copies:
 
     @property
     def cloth(self):
-        """Copy 0's cloth: what the panel reads; a new one means a reset or another scene."""
+        """Copy 0's cloth: what the panel reads; a new one means another scene."""
         return self.sessions[0].cloth
+
+    @property
+    def starts(self):
+        return self.sessions[0].starts
 
     @property
     def tick(self):
