@@ -15,6 +15,23 @@ from cloth.runtime import init  # noqa: E402
 init("cpu", log=open(os.devnull, "w"))
 
 
+@pytest.fixture(scope="module", autouse=True)
+def fresh_taichi_program():
+    """Each test file in a Taichi program of its own. Taichi's IR names a kernel's fields by
+    id, and ids count up in a process, so a cloth's kernels compiled anew unless every cloth
+    before it in the worker had been the same as in some earlier run (xdist deals the files out
+    in another order each time): every cloth of the suite compiled its own (tear: 14 s).
+    From a fresh program a file's cloths get the same ids in every run and every worker, and a
+    scene's kernels come from Taichi's disk cache after the first file that used them."""
+    import gc
+
+    import taichi as ti
+    gc.collect()                    # cloths the last file left free their fields while it lives
+    ti.reset()
+    init("cpu", log=open(os.devnull, "w"))
+    yield
+
+
 @pytest.fixture
 def run_main():
     """Run `python main.py ARGS` in a subprocess; returns CompletedProcess (text)."""
