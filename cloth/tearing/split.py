@@ -268,22 +268,30 @@ class VertexSplit(TearModel):
         return int((self.vt[u] >= 0).sum())
 
     def fans(self, u):
-        """Triangles around u grouped into fans: two are joined when they share an edge at u."""
-        tris = self.tris_of(u)
-        parent = {t: t for t in tris}
-
-        def root(t):
-            while parent[t] != t:
-                t = parent[t]
-            return t
-        for i, t1 in enumerate(tris):
-            for t2 in tris[i + 1:]:
-                if len(set(self.tri[t1]) & set(self.tri[t2])) >= 2:
-                    parent[root(t1)] = root(t2)
-        groups = {}
-        for t in tris:
-            groups.setdefault(root(t), []).append(t)
-        return sorted(groups.values(), key=lambda g: (-len(g), min(g)))
+        """Triangles around u grouped into fans: two are joined when they share an edge at u
+        (two corners); each fan in u's row order, the largest first, ties by smallest index."""
+        row = self.vt[u]
+        tris = row[row >= 0]
+        if len(tris) < 2:
+            return [tris.tolist()] if len(tris) else []
+        c = self.tri[tris]
+        joined = ((c[:, None, :, None] == c[None, :, None, :]).sum((2, 3)) >= 2).tolist()
+        label = [-1] * len(tris)
+        count = 0
+        for i in range(len(tris)):          # connected components, a few triangles
+            if label[i] < 0:
+                label[i], todo = count, [i]
+                while todo:
+                    a = todo.pop()
+                    for b, yes in enumerate(joined[a]):
+                        if yes and label[b] < 0:
+                            label[b] = count
+                            todo.append(b)
+                count += 1
+        groups = [[] for _ in range(count)]
+        for t, k in zip(tris.tolist(), label):
+            groups[k].append(t)
+        return sorted(groups, key=lambda g: (-len(g), min(g)))
 
     # (numpy on whole rows and attributes read once: on a data-oriented class every attribute
     # read goes through Taichi's lookup, a microsecond each, and these run for every spring
@@ -491,3 +499,18 @@ class VertexSplit(TearModel):
         if self.on_change is not None:
             self.on_change(Change(splits=list(self.splits), springs=set(self.touched)))
         self.splits, self.touched = [], set()
+
+
+def _mirrors_first(getattr_of_taichi):
+    """Attribute reads on a data-oriented class go through Taichi's lookup (about 1.5 us
+    each; the split reads its numpy mirrors hundreds of times a break): read the instance's
+    own attributes directly, everything else (kernels, properties) through Taichi's."""
+    def lookup(self, name):
+        own = object.__getattribute__(self, "__dict__")
+        if name in own:
+            return own[name]
+        return getattr_of_taichi(self, name)
+    return lookup
+
+
+VertexSplit.__getattribute__ = _mirrors_first(VertexSplit.__getattribute__)
