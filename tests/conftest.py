@@ -12,13 +12,14 @@ if not os.environ.get("XDG_RUNTIME_DIR"):      # GGUI (Vulkan WSI) wants a priva
 import cloth  # noqa: E402,F401  (quiet taichi start-up)
 from cloth.runtime import init  # noqa: E402
 
-# Taichi's disk cache of compiled kernels, for the tests a folder of their own and room for all
-# of them: at Taichi's default 100 MB it dropped the least recently used kernels each time the
-# suite wrote it, so every run compiled most of them again (about 20 minutes on two cores)
-TAICHI = dict(offline_cache_file_path=os.path.join(os.path.expanduser("~"), ".cache", "taichi",
-                                                   "ticache-tearcloth-tests"),
-              offline_cache_max_size_of_files=1 << 30)   # bytes (an i32)
-init("cpu", log=open(os.devnull, "w"), **TAICHI)
+# Taichi's disk cache of compiled kernels: for the tests (and the app processes they start,
+# through the environment) a folder of its own with room for all of them. At Taichi's default
+# 100 MB it dropped the least recently used kernels each time the suite wrote it, so every
+# run compiled most of them again (about 20 minutes on two cores).
+os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", os.path.join(
+    os.path.expanduser("~"), ".cache", "taichi", "ticache-tearcloth-tests"))
+os.environ.setdefault("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", str(1 << 30))    # bytes (an i32)
+init("cpu", log=open(os.devnull, "w"))
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -34,7 +35,7 @@ def fresh_taichi_program():
     import taichi as ti
     gc.collect()                    # cloths the last file left free their fields while it lives
     ti.reset()
-    init("cpu", log=open(os.devnull, "w"), **TAICHI)
+    init("cpu", log=open(os.devnull, "w"))
     yield
 
 

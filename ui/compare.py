@@ -49,6 +49,7 @@ class CopySession(Session):
         self.scene = scene
         own = scene.with_overrides(self.overrides) if self.overrides else scene
         self.cloth = Cloth(own, seed=self.seed, interactive=self.interactive)
+        self.starts += 1
 
 
 class Copies:
