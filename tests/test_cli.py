@@ -113,13 +113,16 @@ def test_instability_exits_1_names_the_frame_and_keeps_the_video(run_main, tmp_p
 
 def test_ctrl_c_keeps_a_playable_video(tmp_path):
     out, stats = tmp_path / "cut.mp4", tmp_path / "s.jsonl"
-    p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--headless",
-                          "--scene", "hanging", "--frames", "5000", "--out", str(out),
-                          "--width", "96", "--height", "64", "--stats", str(stats)],
-                         stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                         # a runner started in the background ignores Ctrl-C, and so would
-                         # the child (by design: see the next test); a terminal's user does not
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # a runner started in the background ignores Ctrl-C, and so would the child (by design:
+    # see the next test); a terminal's user does not. A handled signal is default after exec.
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--headless",
+                              "--scene", "hanging", "--frames", "5000", "--out", str(out),
+                              "--width", "96", "--height", "64", "--stats", str(stats)],
+                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     deadline = time.time() + 120
     while time.time() < deadline and (not stats.exists() or len(stats.read_text().splitlines()) < 5):
         time.sleep(0.2)

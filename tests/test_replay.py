@@ -97,3 +97,18 @@ def test_a_scene_switch_frees_the_old_cloth_and_a_reset_restarts_the_same_one():
     assert again[-1][2]["torn"] > 0
     for k, (a, b) in enumerate(zip(again, fresh)):
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[2] == b[2], k
+
+
+def test_a_reset_after_a_blow_up_starts_clean():
+    # 37 rows in lanes of 6: padding rows the gather never writes; a blow-up's NaN left there
+    # would reach the reset cloth through a masked spring term (0 * NaN)
+    sc = scenes.load("hanging").with_overrides(["n=37"])
+    s = Session(sc, loader=scenes.load)
+    s.step()
+    s.cloth.solver.lanes.s.fill(float("nan"))          # what a blow-up leaves in the buffers
+    s.apply("reset")
+    fresh = Session(sc, loader=scenes.load)
+    for _ in range(5):
+        s.step()
+        fresh.step()
+    assert np.array_equal(s.cloth.positions(), fresh.cloth.positions())

@@ -117,9 +117,10 @@ def record(driver, make_view, camera, frames, out, fps, stats_path=None, log=sys
            export=None, overlay=None):
     """Write exactly `frames` frames (fewer only when interrupted or unstable); returns the
     contract's exit code. make_view(cloth) -> (Frame, renderer), called again when a replay
-    resets the cloth or switches scene; `export` (a MeshExporter) gets each frame's mesh;
-    `overlay(image, rows)` draws over each frame (live plots, lesson text, labels) and gets the
-    frame's stats rows (driver.rows(): one, or one a copy with --compare)."""
+    switches scene (a reset keeps the cloth: its Frame sees the new topology version);
+    `export` (a MeshExporter) gets each frame's mesh; `overlay(image, rows)` draws over each
+    frame (live plots, lesson text, labels) and gets the frame's stats rows (driver.rows():
+    one, or one a copy with --compare)."""
     from .camera import Orbit
     stats = open_stats(stats_path)
     writer = open_writer(out, fps)

@@ -180,7 +180,10 @@ class Lanes:
                 self.sync(Change(springs=set(range(self.model.live_springs[None]))))
 
     def reset(self):
-        """The topology as built: every stencil spring alive, no extras."""
+        """The topology as built: every stencil spring alive, no extras; the buffers zero as a
+        new cloth's (gather never writes the padding rows, and a blow-up leaves NaN there that
+        a masked spring term, 0 * NaN, would carry into the next run)."""
+        self.s.fill(0)
         if not self.constrained:
             return
         self.alive.fill(1.0)

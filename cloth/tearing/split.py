@@ -64,6 +64,7 @@ class VertexSplit(TearModel):
         self.vt = c.vt.to_numpy()
         self.color = c.base_color.to_numpy()
         self.stuck, self.substep = {}, 0
+        self.full_warned = False
         self.reserve = min(8, max(1, (self.capacity - P) // 4))
         self.splits = []
         # Taichi compiles a copy kernel per field on its first to_numpy/from_numpy: do those
