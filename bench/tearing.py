@@ -33,7 +33,7 @@ def main(frames=40, rounds=3):
     print(f"hanging 64x64, {base.substeps} substeps: tearing off {a:.2f} ms/frame, on but "
           f"nothing tearing {b:.2f} ms/frame: x{b / a:.3f} (medians of {rounds} x {frames} frames)")
 
-    gc.collect()                       # the hanging cloths' fields, before this one's (time_frames)
+    gc.collect()                       # the hanging cloths' fields now, not in a timed frame
     sc = scenes.load("tear")
     c = Cloth(sc)
     script = DragScript(c, sc.drags)

@@ -12,6 +12,22 @@ class BackendUnavailable(RuntimeError):
     pass
 
 
+def own_attributes_first(cls):
+    """For a @ti.data_oriented class (apply above it): Taichi's data-oriented lookup costs
+    about 1.5 us an attribute read, and the tear path reads its numpy mirrors hundreds of times
+    a break. The instance's own attributes are read directly; kernels and properties (class
+    attributes) still go through Taichi's lookup."""
+    taichi_lookup = cls.__getattribute__
+
+    def lookup(self, name):
+        own = object.__getattribute__(self, "__dict__")
+        if name in own:
+            return own[name]
+        return taichi_lookup(self, name)
+    cls.__getattribute__ = lookup
+    return cls
+
+
 def init(arch="auto", log=sys.stderr, **kw):
     """'auto' takes CUDA where a device answers, else the CPU (Vulkan on a software driver
     would be slower than the CPU backend). An explicit choice that cannot start is an error."""

@@ -30,8 +30,11 @@ class Session:
     def load(self, scene):
         self.drop_cloth()
         self.scene = scene
-        self.cloth = Cloth(scene, seed=self.seed, interactive=self.interactive)
+        self.cloth = self.make_cloth(scene)
         self.starts += 1
+
+    def make_cloth(self, scene):
+        return Cloth(scene, seed=self.seed, interactive=self.interactive)
 
     def reset(self):
         """Back to the scene's start in the same cloth: Cloth.reset undoes the tears, the hand

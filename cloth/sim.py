@@ -76,7 +76,7 @@ class Cloth:
         for s in self._solvers.values():
             if hasattr(s, "ready"):
                 s.ready()
-        self.frame = 0
+        self.frame, self.topology_version = 0, -1
         self.reset()
 
     def close(self):
@@ -130,8 +130,7 @@ class Cloth:
         self.live.scene = None
         self.set_params(self.scene)
         self.frame, self.time = 0, 0.0
-        # it only grows: a renderer that drew the torn mesh sees a new version after a reset
-        self.topology_version = getattr(self, "topology_version", -1) + 1
+        self.topology_version += 1      # only grows: a renderer of the torn mesh rebuilds
         if self.tearing is not None:
             self.tearing.reset()
         for s in self._solvers.values():

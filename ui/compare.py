@@ -12,7 +12,7 @@ import taichi as ti
 
 from cloth import SceneError
 from cloth.session import Session
-from cloth.sim import Cloth, Unstable
+from cloth.sim import Unstable
 
 from . import geometry, render
 from .record import stats_row
@@ -44,12 +44,9 @@ class CopySession(Session):
         self.overrides = list(overrides)
         super().__init__(scene, **kw)
 
-    def load(self, scene):
-        self.drop_cloth()
-        self.scene = scene
+    def make_cloth(self, scene):
         own = scene.with_overrides(self.overrides) if self.overrides else scene
-        self.cloth = Cloth(own, seed=self.seed, interactive=self.interactive)
-        self.starts += 1
+        return super().make_cloth(own)
 
 
 class Copies:

@@ -50,6 +50,7 @@ from ..model import Family
 from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
                        sphere_contact, spring_coefficient, spring_stiffness, wind_coefficient,
                        xpbd_dlambda)
+from ..runtime import own_attributes_first
 from ..tearing.base import Change
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
@@ -100,6 +101,7 @@ class OnLanes:
         return f"lanes x{self.lanes.W}" + (" serial" if self.lanes.serial else "")
 
 
+@own_attributes_first
 @ti.data_oriented
 class Lanes:
     def __init__(self, physics, stencil, width, g, xpbd=False):
@@ -960,7 +962,7 @@ class Lanes:
         springs = sorted(change.springs)
         share = tm.share(springs)
         mask, value = [], []
-        lives, ends, orig = tm.alive, tm.ends, self.orig     # attributes read once (Taichi's lookup)
+        lives, ends, orig = tm.alive, tm.ends, self.orig
         for s, r in zip(springs, share):
             alive = bool(lives[s])
             moved = s >= S0 or (ends[s] != orig[s]).any()

@@ -22,9 +22,11 @@ import taichi as ti
 
 from ..model import Family
 from ..physics import stiffness_np
+from ..runtime import own_attributes_first
 from .base import Change, TearModel
 
 
+@own_attributes_first
 @ti.data_oriented
 class VertexSplit(TearModel):
     name = "split"
@@ -273,8 +275,6 @@ class VertexSplit(TearModel):
         (two corners); each fan in u's row order, the largest first, ties by smallest index."""
         row = self.vt[u]
         tris = row[row >= 0]
-        if len(tris) < 2:
-            return [tris.tolist()] if len(tris) else []
         c = self.tri[tris]
         joined = ((c[:, None, :, None] == c[None, :, None, :]).sum((2, 3)) >= 2).tolist()
         label = [-1] * len(tris)
@@ -294,9 +294,7 @@ class VertexSplit(TearModel):
             groups[k].append(t)
         return sorted(groups, key=lambda g: (-len(g), min(g)))
 
-    # (numpy on whole rows and attributes read once: on a data-oriented class every attribute
-    # read goes through Taichi's lookup, a microsecond each, and these run for every spring
-    # around a split)
+    # (numpy on whole rows: these run for every spring around a split)
     def neighbours(self, u, family):
         row = self.adj[u]
         row = row[row >= 0]
@@ -501,17 +499,3 @@ class VertexSplit(TearModel):
             self.on_change(Change(splits=list(self.splits), springs=set(self.touched)))
         self.splits, self.touched = [], set()
 
-
-def _mirrors_first(getattr_of_taichi):
-    """Attribute reads on a data-oriented class go through Taichi's lookup (about 1.5 us
-    each; the split reads its numpy mirrors hundreds of times a break): read the instance's
-    own attributes directly, everything else (kernels, properties) through Taichi's."""
-    def lookup(self, name):
-        own = object.__getattribute__(self, "__dict__")
-        if name in own:
-            return own[name]
-        return getattr_of_taichi(self, name)
-    return lookup
-
-
-VertexSplit.__getattribute__ = _mirrors_first(VertexSplit.__getattribute__)
