@@ -10,9 +10,11 @@ multiple of 4 for XPBD's bend colours). With
 rows striped that way, every spring of the grid stencil (di, dj) joins lane l of a chunk to lane
 l of chunk (ib + di, j + dj): whole vectors, no shuffles. Only where ib + di leaves [0, R) does
 the neighbour sit in the next lane; two ghost chunks above and below (the stencil reaches two
-rows) hold those, shifted by one lane, copied in a pass of their own. Lanes whose neighbour row
-lies outside the grid, and columns past its edges, are masked (multiplied by 0), not branched
-on, so the loop body stays one block that LLVM can vectorise.
+rows) hold those, shifted by one lane, copied in a pass of their own (a constraint colour,
+which moves rows between passes, reads its far ends in the next lane directly instead:
+Lanes.up). Lanes whose neighbour row lies outside the grid, and columns past its edges, are
+masked (multiplied by 0), not branched on, so the loop body stays one block that LLVM can
+vectorise.
 
 A substep, in the order of cloth/passes.py:
   integrate   forces (seed eq. 3, 4) and the Euler update per chunk, the hand's particles set
@@ -423,12 +425,10 @@ class Lanes:
         if ti.static(par):              # a parallel loop a colour: unrolled
             for k, axis in ti.static(self.limit_order):
                 for c in ti.static(range(2)):
-                    self.before_colour(dst, k, 3, True)
                     self.limit_colour(dst, k, axis, c, par)
         elif self.n_flag[None] > 0:     # serial: a loop, the colour's body compiled once;
             for k, axis in ti.static(self.limit_order):    # nothing flagged, nothing to do
                 for c in range(2):
-                    self.before_colour(dst, k, 3, True)
                     self.limit_colour(dst, k, axis, c, par)
         self.limit_extras(dst)          # (grid ends it moves: in the next exchange's columns)
 
@@ -453,11 +453,27 @@ class Lanes:
                 self.s[b, k, R + GHOST + e, gj] = shift(self.s[b, k, GHOST + e, gj], -1)
 
     @ti.func
-    def before_colour(self, b, k: ti.template(), comps: ti.template(), near: ti.template()):
-        """The ghosts a colour of stencil spring k reads: none for a spring along the row
-        (di = 0: both ends in the chunk's lane), else the rows above, as they are now."""
+    def up(self, b, c0: ti.template(), ib, gj, k: ti.template(), cross: ti.template()):
+        """Components c0 .. c0 + 2 of chunk (ib, j) minus those of stencil spring k's far end,
+        lane by lane, as a colour pass reads them. cross: the far end lies past the lane's last
+        row, in the next lane's row ib + di - R, and is read there (one lane on) instead of from
+        the ghost rows, which so need no refresh before each colour (once exchanged they hold
+        the same values)."""
+        di, dj = ti.static(self.stencil[k][0], self.stencil[k][1])
+        gi, jq = ib + GHOST, gj + dj
+        q = gi + di - ti.static(self.R if cross else 0)
+        by = ti.static(-1 if cross else 0)
+        return (self.s[b, c0, gi, gj] - shift(self.s[b, c0, q, jq], by),
+                self.s[b, c0 + 1, gi, gj] - shift(self.s[b, c0 + 1, q, jq], by),
+                self.s[b, c0 + 2, gi, gj] - shift(self.s[b, c0 + 2, q, jq], by))
+
+    @ti.func
+    def crosses(self, ib, k: ti.template()):
+        """Stencil spring k of chunk row ib has its far end in the next lane."""
+        r = False
         if ti.static(self.stencil[k][0] > 0):
-            self.exchange(b, 0, comps, False, near, False)
+            r = ib + self.stencil[k][0] >= self.R
+        return r
 
     # ---- integrate
     @ti.func
@@ -694,10 +710,11 @@ class Lanes:
         return ib, j
 
     @ti.func
-    def move_ends(self, b, k: ti.template(), ib, j, cf, dx, dy, dz, wp, wq, h):
+    def move_ends(self, b, k: ti.template(), ib, j, cf, dx, dy, dz, wp, wq, h,
+                  cross: ti.template()):
         """Stencil spring k of chunk (ib, j) moves its ends by wp cf x12 and -wq cf x12,
-        positions and velocities (v += dx / h); a far end in the next lane (a lane's last
-        rows) is written there, one lane on, into its first rows."""
+        positions and velocities (v += dx / h); cross: the far end is in the next lane (a
+        lane's last rows), written there, one lane on, into its first rows."""
         R = ti.static(self.R)
         di, dj = ti.static(self.stencil[k][0], self.stencil[k][1])
         gi, gj = ib + GHOST, j + GHOST
@@ -707,10 +724,7 @@ class Lanes:
             mp = wp * cf * d[e]
             self.s[b, e, gi, gj] += mp
             self.s[b, 3 + e, gi, gj] += mp / h
-        crossing = False            # the far end is the next lane's row ib + di - R
-        if ti.static(di > 0):
-            crossing = ib + di >= R
-        if crossing:
+        if ti.static(cross):
             for e in ti.static(range(3)):
                 mv = shift(-wq * cf * d[e], 1)
                 self.s[b, e, gi + di - R, jq] += mv
@@ -736,20 +750,18 @@ class Lanes:
                 ti.loop_config(serialize=True)
                 for e in range(self.n_ex[None]):
                     self.ex_lam[self.ex_springs[e]] = 0.0
-        # before each colour its ghosts, positions and velocities (the dampers read the far
-        # end's velocity)
+        # each colour reads its far ends where they are now (Lanes.up), positions and
+        # velocities (the dampers read the far end's velocity)
         if ti.static(par):              # a parallel loop a colour: unrolled
             for _ in ti.static(range(iters)):
                 for r in ti.static(range(len(self.solve_order))):
                     for c in ti.static(range(2)):
-                        self.before_colour(b, self.solve_order[r][0], 6, False)
                         self.xpbd_colour(b, r, c, keep, par)
                 self.xpbd_extras(b, keep)
         else:                           # serial: loops, each colour's body compiled once
             for _ in range(iters):
                 for r in ti.static(range(len(self.solve_order))):
                     for c in range(2):
-                        self.before_colour(b, self.solve_order[r][0], 6, False)
                         self.xpbd_colour(b, r, c, keep, par)
                 self.xpbd_extras(b, keep)
         self.exchange(b, 0, 6, par, False, True)      # every ghost, for the passes after
@@ -762,7 +774,7 @@ class Lanes:
         edge, scaling k and kd; a far end in the next lane is written one lane on."""
         n = ti.static(self.n)
         k, axis, block = ti.static(self.solve_order[r])
-        di, dj, fam = ti.static(self.stencil[k][0], self.stencil[k][1], self.stencil[k][2])
+        fam = ti.static(self.stencil[k][2])
         L = self.real(self.stencil[k][3])
         prm = self.params
         h = prm.dt[None]
@@ -777,32 +789,46 @@ class Lanes:
         for a, bb in ti.ndrange(span[0], span[1]):
             ib, j = self.colour_chunk(a, bb, c, axis, block)
             if j < n:
-                gi, gj = ib + GHOST, j + GHOST
-                q, jq = gi + di, gj + dj
-                dx, dy, dz = self.across(b, X, gi, gj, q, jq)
-                du, dv, dw = self.across(b, VX, gi, gj, q, jq)
-                l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
-                inv = ti.rsqrt(l2)
-                C = l2 * inv - L
-                rate = h * (du * dx + dv * dy + dw * dz) * inv     # u . (x - x0), both ends
-                wp, wq = self.w[gi, gj], self.w[q, jq]
-                share = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
-                if ti.static(self.constrained):
-                    share *= self.alive[k, ib, j]
-                ok = (share > 0) & (wp + wq > 0)
-                if ti.static(fam == Family.BEND and self.features.membrane):
-                    ok = ok & (C <= 0)           # a bend spring that only pushes
-                lam = ti.zero(dx)
-                if ti.static(keep):
-                    lam = self.lam[r, ib, j]
-                # dlambda = (-C - alpha~ lambda - gamma rate) / ((1 + gamma)(w1 + w2) + alpha~),
-                # with k and kd scaled by the share (alpha~ / share): multiplied through by it
-                dl = (share * (-C) - alpha * lam - share * gamma * rate) / (
-                    (1.0 + gamma) * (wp + wq) * share + alpha)
-                dl = ti.select(ok, dl, 0.0) * ti.select(stiff, 1.0, 0.0)
-                if ti.static(keep):
-                    self.lam[r, ib, j] = lam + dl
-                self.move_ends(b, k, ib, j, dl * inv, dx, dy, dz, wp, wq, h)
+                # two straight-line bodies, not a branch per read: LLVM vectorises within one
+                if self.crosses(ib, k):
+                    self.xpbd_spring(b, r, ib, j, h, alpha, gamma, stiff, keep, True)
+                else:
+                    self.xpbd_spring(b, r, ib, j, h, alpha, gamma, stiff, keep, False)
+
+    @ti.func
+    def xpbd_spring(self, b, r: ti.template(), ib, j, h, alpha, gamma, stiff,
+                    keep: ti.template(), cross: ti.template()):
+        """XPBD's update of solve_order[r]'s spring in chunk (ib, j) (xpbd_colour)."""
+        n = ti.static(self.n)
+        k = ti.static(self.solve_order[r][0])
+        di, dj, fam = ti.static(self.stencil[k][0], self.stencil[k][1], self.stencil[k][2])
+        L = self.real(self.stencil[k][3])
+        gi, gj = ib + GHOST, j + GHOST
+        q, jq = gi + di, gj + dj
+        dx, dy, dz = self.up(b, X, ib, gj, k, cross)
+        du, dv, dw = self.up(b, VX, ib, gj, k, cross)
+        l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
+        inv = ti.rsqrt(l2)
+        C = l2 * inv - L
+        rate = h * (du * dx + dv * dy + dw * dz) * inv     # u . (x - x0), both ends
+        wp, wq = self.w[gi, gj], self.w[q, jq]
+        share = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+        if ti.static(self.constrained):
+            share *= self.alive[k, ib, j]
+        ok = (share > 0) & (wp + wq > 0)
+        if ti.static(fam == Family.BEND and self.features.membrane):
+            ok = ok & (C <= 0)           # a bend spring that only pushes
+        lam = ti.zero(dx)
+        if ti.static(keep):
+            lam = self.lam[r, ib, j]
+        # dlambda = (-C - alpha~ lambda - gamma rate) / ((1 + gamma)(w1 + w2) + alpha~),
+        # with k and kd scaled by the share (alpha~ / share): multiplied through by it
+        dl = (share * (-C) - alpha * lam - share * gamma * rate) / (
+            (1.0 + gamma) * (wp + wq) * share + alpha)
+        dl = ti.select(ok, dl, 0.0) * ti.select(stiff, 1.0, 0.0)
+        if ti.static(keep):
+            self.lam[r, ib, j] = lam + dl
+        self.move_ends(b, k, ib, j, dl * inv, dx, dy, dz, wp, wq, h, cross)
 
     @ti.func
     def xpbd_extras(self, b, keep: ti.template()):
@@ -845,7 +871,6 @@ class Lanes:
         (Provot's velocity correction). A spring whose far end lies in the next lane (the last
         row of a lane) writes that end's move to the next lane's first row, one lane on."""
         n = ti.static(self.n)
-        di, dj, fam = ti.static(self.stencil[k][0], self.stencil[k][1], self.stencil[k][2])
         L = self.real(self.stencil[k][3])
         h = self.params.dt[None]
         tau = self.params.strain_limit[None]
@@ -856,19 +881,30 @@ class Lanes:
         for a, bb in ti.ndrange(span[0], span[1]):
             ib, j = self.colour_chunk(a, bb, c, axis, 1)
             if j < n and self.flag[ib, j]:
-                gi, gj = ib + GHOST, j + GHOST
-                q, jq = gi + di, gj + dj
-                dx, dy, dz = self.across(b, X, gi, gj, q, jq)
-                l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
-                inv = ti.rsqrt(l2)
-                over = l2 * inv - lmax
-                wp, wq = self.w[gi, gj], self.w[q, jq]
-                valid = (self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
-                         * self.alive[k, ib, j])
-                # strain_correction: dc = -(l - lmax) / (l (w_p + w_q)) x_pq
-                cf = ti.select((over > 0) & (valid > 0) & (wp + wq > 0),
-                               -over * inv / ti.max(wp + wq, EPS), 0.0)
-                self.move_ends(b, k, ib, j, cf, dx, dy, dz, wp, wq, h)
+                # two straight-line bodies, not a branch per read: LLVM vectorises within one
+                if self.crosses(ib, k):
+                    self.limit_spring(b, k, ib, j, lmax, h, True)
+                else:
+                    self.limit_spring(b, k, ib, j, lmax, h, False)
+
+    @ti.func
+    def limit_spring(self, b, k: ti.template(), ib, j, lmax, h, cross: ti.template()):
+        """Provot's correction of stencil spring k in chunk (ib, j) (limit_colour)."""
+        n = ti.static(self.n)
+        di, dj = ti.static(self.stencil[k][0], self.stencil[k][1])
+        gi, gj = ib + GHOST, j + GHOST
+        q, jq = gi + di, gj + dj
+        dx, dy, dz = self.up(b, X, ib, gj, k, cross)
+        l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
+        inv = ti.rsqrt(l2)
+        over = l2 * inv - lmax
+        wp, wq = self.w[gi, gj], self.w[q, jq]
+        valid = (self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+                 * self.alive[k, ib, j])
+        # strain_correction: dc = -(l - lmax) / (l (w_p + w_q)) x_pq
+        cf = ti.select((over > 0) & (valid > 0) & (wp + wq > 0),
+                       -over * inv / ti.max(wp + wq, EPS), 0.0)
+        self.move_ends(b, k, ib, j, cf, dx, dy, dz, wp, wq, h, cross)
 
     @ti.func
     def limit_extras(self, b):
