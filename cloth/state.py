@@ -18,8 +18,6 @@ class State:
         self.v = g.vector(3, real, capacity)         # velocities (m/s)
         self.normal = g.vector(3, real, capacity)    # area-weighted normal / 3 (m^2)
         self.kept = [self.x, self.v]                        # copied to a split particle's copy
-        self._src = g.field(ti.i32, COPY_BATCH)            # parent, copy index pairs
-        self._dst = g.field(ti.i32, COPY_BATCH)
 
     def keep_per_particle(self, field):
         """Register a solver's per-particle field (shape (capacity,)) as part of the state."""
@@ -34,27 +32,16 @@ class State:
         return self.v.to_numpy()[:live]
 
     def copy_particles(self, parents, children):
-        """Every kept field: children[k] takes parents[k]'s value (after a split)."""
+        """Every kept field: children[k] takes parents[k]'s value (after a split), in one
+        launch (a launch costs more than the copy: a field each, as before, was most of it)."""
         parents, children = np.asarray(parents, np.int32), np.asarray(children, np.int32)
-        for b in range(0, len(parents), COPY_BATCH):
-            k = min(COPY_BATCH, len(parents) - b)
-            self._src.from_numpy(pad_to(parents[b:b + k], COPY_BATCH))
-            self._dst.from_numpy(pad_to(children[b:b + k], COPY_BATCH))
-            for f in self.kept:
-                copy_rows(f, self._src, self._dst, k)
+        if len(parents):
+            self._copy(parents, children, len(self.kept))
 
-
-COPY_BATCH = 1024
-
-
-def pad_to(a, n):
-    out = np.zeros(n, np.int32)
-    out[: len(a)] = a
-    return out
-
-
-@ti.kernel
-def copy_rows(f: ti.template(), src: ti.template(), dst: ti.template(), count: ti.i32):
-    ti.loop_config(serialize=True)       # a copy of a copy must follow its parent's
-    for k in range(count):
-        f[dst[k]] = f[src[k]]
+    @ti.kernel
+    def _copy(self, src: ti.types.ndarray(), dst: ti.types.ndarray(), kept: ti.template()):
+        # `kept`, the fields' count, in the kernel's key: a field registered later compiles anew
+        ti.loop_config(serialize=True)       # a copy of a copy must follow its parent's
+        for k in range(src.shape[0]):
+            for f in ti.static(self.kept[:kept]):
+                f[dst[k]] = f[src[k]]

@@ -170,3 +170,31 @@ def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path(integrator):
     assert tb > 20 and ta >= 0.75 * tb
     assert mesh_problems(a) == []
     assert np.isfinite(a.positions()).all() and np.abs(a.velocities()).max() < 20.0
+
+
+def test_after_a_tear_the_lanes_refresh_what_a_whole_gather_would(monkeypatch):
+    # a tear event refreshes only the masses a split re-weighed and the extras (Lanes.refresh)
+    # instead of gathering the whole grid again: the rip must run bit for bit as with the
+    # whole gather, buffers included, through many events
+    sc = dataclasses.replace(scenes.load("tear"), integrator="xpbd").validate()
+    a, b = Cloth(sc), Cloth(sc)
+    la, lb = a.solver.lanes, b.solver.lanes
+    events = []
+    refresh = la.refresh
+
+    def counted(buf, change):
+        events.append(len(change.splits))
+        refresh(buf, change)
+    la.refresh = counted
+    lb.refresh = lambda buf, change: lb.gather(buf)
+    da, db = DragScript(a, sc.drags), DragScript(b, sc.drags)
+    for _ in range(100):
+        for c, d in ((a, da), (b, db)):
+            d.before_frame()
+            c.step()
+    assert len(events) > 10 and sum(events) > 20 and a.stats()["torn"] > 20
+    assert a.stats()["torn"] == b.stats()["torn"]
+    for f in ("s", "w", "m", "ex_x", "ex_v"):
+        assert np.array_equal(getattr(la, f).to_numpy(), getattr(lb, f).to_numpy()), f
+    assert np.array_equal(a.positions(), b.positions())
+    assert np.array_equal(a.velocities(), b.velocities())

@@ -284,6 +284,35 @@ class Lanes:
             for p in range(self.P0, m.live_particles[None]):
                 self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = st.x[p], st.v[p]
 
+    def refresh(self, b, change):
+        """After a tear's edit, what gather(b) would change and only that (a whole gather was
+        a fifth of a tear event at 128 x 128): the masses a split shared among a particle and
+        its copies (share_mass re-weighs only those), and the extras' state. Positions and
+        velocities of the grid are as scatter(b) left them, and the hand has not moved."""
+        parts = sorted({p for pair in change.splits for p in pair if p < self.P0})
+        self._refresh(b, np.asarray(parts or [-1], np.int32))
+
+    @ti.kernel
+    def _refresh(self, b: ti.i32, parts: ti.types.ndarray()):
+        m, st, hand = self.model, self.state, self.hand
+        R, W, n = ti.static(self.R, self.W, self.n)
+        ti.loop_config(serialize=True)
+        for k in range(parts.shape[0]):
+            p = parts[k]
+            if p >= 0:
+                # every lane row that holds p: its own chunk's, and a neighbour lane's ghost
+                i, j = p // n, p % n
+                for d in ti.static(range(-1, 2)):
+                    l = i // R + d
+                    gr = i - l * R + GHOST
+                    if 0 <= l < W and 0 <= gr < R + 2 * GHOST:
+                        self.w[gr, j + GHOST][l] = hand.inv_mass(m.w, p)
+                        if GHOST <= gr < R + GHOST:
+                            self.m[gr - GHOST, j][l] = m.m[p]
+        ti.loop_config(serialize=True)
+        for p in range(self.P0, m.live_particles[None]):
+            self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = st.x[p], st.v[p]
+
     @ti.kernel
     def scatter(self, b: ti.i32):
         """Lane buffer b and the extras -> the State's x and v."""
@@ -304,8 +333,9 @@ class Lanes:
     # ---- running substeps
     def step_frame(self, substeps, tear, on_tear):
         """A whole frame (Euler.step_frame, XPBD.step_frame). `tear`: a spring may break;
-        on_tear(n) applies the tear model to n candidates (the lanes stop after the substep
-        that found them, scatter, and go on from the next once the topology is synced)."""
+        on_tear(n) applies the tear model to n candidates and returns its Change or None (the
+        lanes stop after the substep that found them, scatter, and go on from the next once
+        the topology is synced and the masses refreshed)."""
         f, prm = self.features, self.params
         wind = bool(f.wind and prm.wind_blows)
         sweeps = prm.scene.strain_iters if f.strain_limit else 0
@@ -320,8 +350,9 @@ class Lanes:
                 break
             b = (found + 1) % 2          # the state after the substep that found tears
             self.scatter(b)
-            on_tear(self.physics.tears.n_cand[None])    # notifies: the lanes sync
-            self.gather(b)
+            change = on_tear(self.physics.tears.n_cand[None])    # notifies: the lanes sync
+            if change is not None:
+                self.refresh(b, change)
             s = found + 1
         self.scatter(substeps % 2)
 
@@ -1032,6 +1063,7 @@ class Lanes:
         for k in range(count):
             gi, gj, l = self.lane_of(particles[k])
             self.alive[slots[k], gi - GHOST, gj - GHOST][l] = values[k]
+        ti.loop_config(serialize=True)
         for k in range(n_ex - first):
             self.ex_springs[first + k] = new[k]
         self.n_ex[None] = n_ex

@@ -40,6 +40,29 @@ class TearModel:
         self.breaks = 0             # springs broken so far
         self.on_change = None       # the simulation's notify_model_changed, for edits made by hand
 
+    def read_candidates(self, n, positions=False):
+        """The first n candidates' springs and strains, and with `positions` every slot's
+        position (a scratch copy the edit may write), in one launch: a to_numpy each cost
+        three launches, a third of a tear event on a 128 x 128 cloth."""
+        n = max(0, min(n, self.candidate_capacity))
+        cand = np.empty(max(n, 1), np.int32)
+        strain = np.empty(max(n, 1), self.model.np_real)
+        x = np.empty((self.state.capacity if positions else 1, 3), self.model.np_real)
+        self._read(cand, strain, x, positions)
+        return cand[:n], strain[:n], (x if positions else None)
+
+    @ti.kernel
+    def _read(self, cand: ti.types.ndarray(), strain: ti.types.ndarray(),
+              x: ti.types.ndarray(), positions: ti.template()):
+        ti.loop_config(serialize=True)      # a parallel loop's dispatch costs more than these
+        for k in range(cand.shape[0]):
+            cand[k], strain[k] = self.cand[k], self.cand_strain[k]
+        if ti.static(positions):
+            ti.loop_config(serialize=True)
+            for p in range(x.shape[0]):
+                for c in ti.static(range(3)):
+                    x[p, c] = self.state.x[p][c]
+
     @ti.func
     def find_pass(self):
         """Structural and shear springs still stretched past tear_strain at the end of the

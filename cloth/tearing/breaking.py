@@ -57,15 +57,12 @@ class SpringBreak(TearModel):
         self.triangle_alive = np.ones(len(t), bool)
         self.adj, self.vt = m.adj.to_numpy(), m.vt.to_numpy()
         # compile the copy kernels now, not in the frame of the first break
-        self.cand.to_numpy()
-        self.cand_strain.to_numpy()
+        self.read_candidates(1)
         self.write_fields()
 
     def apply(self, n_candidates):
         """Break up to tear_max_per_step candidates, the most strained first."""
-        n = min(n_candidates, self.candidate_capacity)
-        cand = self.cand.to_numpy()[:n]
-        strain = self.cand_strain.to_numpy()[:n]
+        cand, strain, _ = self.read_candidates(n_candidates)
         worst = cand[np.lexsort((cand, -strain))][: self.params.scene.tear_max_per_step]
         return self.break_springs(worst)
 

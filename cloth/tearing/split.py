@@ -71,8 +71,7 @@ class VertexSplit(TearModel):
         self.splits = []
         # Taichi compiles a copy kernel per field on its first to_numpy/from_numpy: do those
         # now, with the unchanged state, not in the frame of the first tear (a ~0.25 s stall)
-        self.cand.to_numpy()
-        self.cand_strain.to_numpy()
+        self.read_candidates(1, positions=True)
         state.x.to_numpy()
         state.v.to_numpy()
         self.write_fields()
@@ -88,16 +87,13 @@ class VertexSplit(TearModel):
         could not split (its free end has all triangles on one side, or both ends are held)
         waits RETRY substeps before it is tried again, so it costs little meanwhile."""
         self.substep += 1
-        n = min(n_candidates, self.candidate_capacity)
-        cand = self.cand.to_numpy()[:n]
-        strain = self.cand_strain.to_numpy()[:n]
+        # positions only: the split's geometry reads them (the copies' velocities are the
+        # simulation's to copy, notify_model_changed)
+        cand, strain, x = self.read_candidates(n_candidates, positions=True)
         fresh = [k for k in np.lexsort((cand, -strain))      # worst first; ties by index
                  if self.stuck.get(int(cand[k]), -self.RETRY) <= self.substep - self.RETRY]
         if not fresh:
             return None
-        # positions only: the split's geometry reads them (the copies' velocities are the
-        # simulation's to copy, notify_model_changed)
-        x = self.state.x.to_numpy()
         if not np.isfinite(x).all():
             return None             # blown up: the end-of-frame check reports it
         self.held = set(self.hand.ids)
@@ -465,6 +461,8 @@ class VertexSplit(TearModel):
                     fam: ti.types.ndarray(), alive: ti.types.ndarray(), share: ti.types.ndarray(),
                     t: ti.types.ndarray(), tri: ti.types.ndarray(), count: ti.i32, springs: ti.i32):
         c = self.model
+        # serial loops: a few hundred rows, where a parallel loop's dispatch costs more
+        ti.loop_config(serialize=True)
         for k in range(p.shape[0]):
             q = p[k]
             if q >= 0:
@@ -475,12 +473,14 @@ class VertexSplit(TearModel):
                     c.vt[q, r] = vt[k, r]
                 for r in range(adj.shape[1]):
                     c.adj[q, r] = adj[k, r]
+        ti.loop_config(serialize=True)
         for k in range(s.shape[0]):
             q = s[k]
             if q >= 0:
                 c.spring_a[q], c.spring_b[q] = ends[k, 0], ends[k, 1]
                 c.spring_L[q], c.spring_family[q] = L[k], fam[k]
                 c.spring_alive[q], c.spring_share[q] = alive[k], share[k]
+        ti.loop_config(serialize=True)
         for k in range(t.shape[0]):
             if t[k] >= 0:
                 for e in ti.static(range(3)):
