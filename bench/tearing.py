@@ -77,7 +77,8 @@ def rip(n, lanes=True, overrides=()):
         if RIP[0] <= c.time <= RIP[1] + 1e-9:
             times.append(1e3 * (time.perf_counter() - t0))
     spacing = sc.size / (n - 1)
-    out = times, c.tearing.breaks, c.tearing.breaks * spacing, c.path(), sc.substeps
+    breaks = c.tearing.breaks if c.tearing is not None else 0     # tear_strain=0: cannot tear
+    out = times, breaks, breaks * spacing, c.path(), sc.substeps
     c.close()
     return out
 

@@ -204,3 +204,14 @@ def test_the_tearing_bench_refuses_bad_input_in_one_line(args, needle):
     assert r.returncode == 2
     lines = [ln for ln in r.stderr.splitlines() if ln.strip() and not ln.startswith(("taichi:", "[Taichi]"))]
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr
+
+
+def test_the_tearing_bench_times_a_rip_that_cannot_tear():
+    # tear_strain=0 builds the scene without a tear model: the rip is the sheet stretching
+    # (the README's way to time the frame kernel alone), reported with 0 breaks, not a traceback
+    r = subprocess.run([sys.executable, "-m", "bench.tearing", "--rip", "16", "--set",
+                        "integrator=xpbd", "substeps=20", "tear_strain=0"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr
+    assert "rip frames (t = 0.3-1.8 s, 91)" in r.stdout and "; 0 breaks, torn length 0.00 m" in r.stdout
