@@ -172,29 +172,32 @@ def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path(integrator):
     assert np.isfinite(a.positions()).all() and np.abs(a.velocities()).max() < 20.0
 
 
-def test_after_a_tear_the_lanes_refresh_what_a_whole_gather_would(monkeypatch):
+@pytest.mark.parametrize("integrator,n", [("xpbd", 32), ("symplectic_euler", 36)])
+def test_after_a_tear_the_lanes_refresh_what_a_whole_gather_would(integrator, n):
     # a tear event refreshes only the masses a split re-weighed and the extras (Lanes.refresh)
-    # instead of gathering the whole grid again: the rip must run bit for bit as with the
-    # whole gather, buffers included, through many events
-    sc = dataclasses.replace(scenes.load("tear"), integrator="xpbd").validate()
-    a, b = Cloth(sc), Cloth(sc)
-    la, lb = a.solver.lanes, b.solver.lanes
-    events = []
-    refresh = la.refresh
+    # instead of gathering the whole grid again: at every event of a rip the lanes' buffers
+    # after the refresh must be those a whole gather gives, ghost rows included (36: rows
+    # that do not fill the last lanes)
+    sc, _ = stability.fit_substeps(scenes.load("tear").with_overrides(
+        [f"n={n}", f"integrator={integrator}"]), ["n"])
+    c = Cloth(sc)
+    lanes = c.solver.lanes
+    assert lanes.W * lanes.R > n or n == 32
+    fields = ("s", "w", "m", "ex_x", "ex_v")
+    refresh, events = lanes.refresh, []
 
-    def counted(buf, change):
-        events.append(len(change.splits))
+    def checked(buf, change):
         refresh(buf, change)
-    la.refresh = counted
-    lb.refresh = lambda buf, change: lb.gather(buf)
-    da, db = DragScript(a, sc.drags), DragScript(b, sc.drags)
+        after = [getattr(lanes, f).to_numpy() for f in fields]
+        lanes.gather(buf)
+        same = [np.array_equal(a, getattr(lanes, f).to_numpy()) for f, a in zip(fields, after)]
+        events.append((len(change.splits), same))
+    lanes.refresh = checked
+    d = DragScript(c, sc.drags)
     for _ in range(100):
-        for c, d in ((a, da), (b, db)):
-            d.before_frame()
-            c.step()
-    assert len(events) > 10 and sum(events) > 20 and a.stats()["torn"] > 20
-    assert a.stats()["torn"] == b.stats()["torn"]
-    for f in ("s", "w", "m", "ex_x", "ex_v"):
-        assert np.array_equal(getattr(la, f).to_numpy(), getattr(lb, f).to_numpy()), f
-    assert np.array_equal(a.positions(), b.positions())
-    assert np.array_equal(a.velocities(), b.velocities())
+        d.before_frame()
+        c.step()
+    assert len(events) > 10 and sum(k for k, _ in events) > 20 and c.stats()["torn"] > 20
+    bad = [(k, [f for f, ok in zip(fields, same) if not ok]) for k, same in events if not all(same)]
+    assert bad == [], f"{len(bad)} of {len(events)} events differ: {bad[:3]}"
+    assert mesh_problems(c) == []

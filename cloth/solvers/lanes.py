@@ -196,6 +196,7 @@ class Lanes:
         # n_ex = 0 through sync's kernel: compiled now, not in the frame of the first tear
         one = np.zeros(1, np.int32)
         self._sync(one, one, np.zeros(1, self.model.np_real), 0, one - 1, 0, 0)
+        self._refresh(0, one - 1)       # the same for the refresh after an edit (no rows)
         top, n = self.model.top, self.n
         a, b = top.springs[:, 0], top.springs[:, 1]
         self.orig = top.springs.copy()
@@ -286,9 +287,10 @@ class Lanes:
 
     def refresh(self, b, change):
         """After a tear's edit, what gather(b) would change and only that (a whole gather was
-        a fifth of a tear event at 128 x 128): the masses a split shared among a particle and
+        a third of a tear event at 128 x 128): the masses a split shared among a particle and
         its copies (share_mass re-weighs only those), and the extras' state. Positions and
-        velocities of the grid are as scatter(b) left them, and the hand has not moved."""
+        velocities of the grid are as scatter(b) left them, and what gather reads of the hand
+        (who is held, their offsets) does not change within a frame."""
         parts = sorted({p for pair in change.splits for p in pair if p < self.P0})
         self._refresh(b, np.asarray(parts or [-1], np.int32))
 
@@ -821,7 +823,9 @@ class Lanes:
             ib, j = self.colour_chunk(a, bb, c, axis, block)
             if j < n:
                 # two straight-line bodies, not a branch per read: LLVM vectorises within one
-                if self.crosses(ib, k):
+                if ti.static(self.stencil[k][0] == 0):      # along a row: never crosses
+                    self.xpbd_spring(b, r, ib, j, h, alpha, gamma, stiff, keep, False)
+                elif self.crosses(ib, k):
                     self.xpbd_spring(b, r, ib, j, h, alpha, gamma, stiff, keep, True)
                 else:
                     self.xpbd_spring(b, r, ib, j, h, alpha, gamma, stiff, keep, False)
@@ -913,7 +917,9 @@ class Lanes:
             ib, j = self.colour_chunk(a, bb, c, axis, 1)
             if j < n and self.flag[ib, j]:
                 # two straight-line bodies, not a branch per read: LLVM vectorises within one
-                if self.crosses(ib, k):
+                if ti.static(self.stencil[k][0] == 0):      # along a row: never crosses
+                    self.limit_spring(b, k, ib, j, lmax, h, False)
+                elif self.crosses(ib, k):
                     self.limit_spring(b, k, ib, j, lmax, h, True)
                 else:
                     self.limit_spring(b, k, ib, j, lmax, h, False)
@@ -1020,7 +1026,7 @@ class Lanes:
     def sync(self, change):
         """Bring the lanes up to the tear model's edit: a stencil spring whose ends or life
         changed gets mask 0 (and, alive, joins the extras); springs made by the split join the
-        extras. The masses and the copies' state come with the next gather."""
+        extras. The masses and the copies' state come with the refresh after the edit."""
         if not change.springs:
             return
         md = self.model
