@@ -42,8 +42,8 @@ class TearModel:
 
     def read_candidates(self, n, positions=False):
         """The first n candidates' springs and strains, and with `positions` every slot's
-        position (a scratch copy the edit may write), in one launch: a to_numpy each cost
-        three launches, a third of a tear event on a 128 x 128 cloth."""
+        position (a scratch copy the edit may write), in one launch (three to_numpy calls, a
+        launch each, were a third of a tear event's launches on a 128 x 128 cloth)."""
         n = max(0, min(n, self.candidate_capacity))
         cand = np.empty(max(n, 1), np.int32)
         strain = np.empty(max(n, 1), self.model.np_real)

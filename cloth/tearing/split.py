@@ -498,4 +498,3 @@ class VertexSplit(TearModel):
         if self.on_change is not None:
             self.on_change(Change(splits=list(self.splits), springs=set(self.touched)))
         self.splits, self.touched = [], set()
-
