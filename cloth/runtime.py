@@ -16,16 +16,39 @@ def own_attributes_first(cls):
     """For a @ti.data_oriented class (apply above it): Taichi's data-oriented lookup costs
     about 1.5 us an attribute read, and the tear path reads its numpy mirrors hundreds of times
     a break. The instance's own attributes are read directly; kernels and properties (class
-    attributes) still go through Taichi's lookup."""
+    attributes) still go through Taichi's lookup, and so do plain methods the first time: what
+    Taichi's lookup returns for a name that is neither (the bound method, as Python's own lookup
+    would) is remembered, and the name read directly after that (a split calls its helpers
+    thousands of times a tear event: about a tenth of the event went to Taichi's lookup)."""
     taichi_lookup = cls.__getattribute__
+    plain = set()       # class attributes that are neither kernels nor properties
 
     def lookup(self, name):
         own = object.__getattribute__(self, "__dict__")
         if name in own:
             return own[name]
-        return taichi_lookup(self, name)
+        if name in plain:
+            return object.__getattribute__(self, name)
+        value = taichi_lookup(self, name)
+        if _plain_method(cls, name):
+            plain.add(name)
+        return value
     cls.__getattribute__ = lookup
     return cls
+
+
+def _plain_method(cls, name):
+    """A function (or static method) of cls or its bases that Taichi's lookup passes through
+    unchanged: not a kernel, not a property, not a Taichi function."""
+    for klass in cls.__mro__:
+        if name in vars(klass):
+            value = vars(klass)[name]
+            if isinstance(value, staticmethod):
+                value = value.__func__
+            return (callable(value) and not isinstance(value, (property, type))
+                    and not hasattr(value, "_is_wrapped_kernel")
+                    and not hasattr(value, "_is_taichi_function"))
+    return False
 
 
 def init(arch="auto", log=sys.stderr, **kw):

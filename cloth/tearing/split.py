@@ -40,6 +40,7 @@ class VertexSplit(TearModel):
         self.touched = set()        # springs it re-pointed, made or cut
         self.dirty = set()          # particles whose mass, colour or incidence rows changed
         self.dirty_tris = set()     # triangles given a copy
+        self.suspects = set()       # vertices that may have more than one fan (fix_bowties)
 
     def reset(self):
         """Numpy mirrors of the topology as built (after the model's reset)."""
@@ -66,6 +67,7 @@ class VertexSplit(TearModel):
         self.vt = c.vt.to_numpy()
         self.color = c.base_color.to_numpy()
         self.stuck, self.substep = {}, 0
+        self.suspects = set()
         self.full_warned = False
         self.reserve = min(8, max(1, (self.capacity - P) // 4))
         self.splits = []
@@ -163,8 +165,8 @@ class VertexSplit(TearModel):
     def split(self, u, normal, x, v):
         tris = self.tris_of(u)
         n = normal / max(np.linalg.norm(normal), 1e-12)
-        side = [float((x[self.tri[t]].mean(0) - x[u]) @ n) > 0 for t in tris]
-        plus = [t for t, s in zip(tris, side) if s]
+        side = (x[self.tri[tris]].mean(1) - x[u]) @ n > 0      # by centroid
+        plus = [t for t, s in zip(tris, side.tolist()) if s]
         if not plus or len(plus) == len(tris):
             return False            # all triangles on one side: nothing to cut
         affected = self.separate(u, [plus], x, v, lambda q: float((x[q] - x[u]) @ n) > 0)
@@ -211,8 +213,14 @@ class VertexSplit(TearModel):
                 self.repoint(s, e, copies[0])
         self.share_mass(total, [u, *copies])
         affected = {u, *copies} | stay
-        for verts in held:
+        # whose fans this can change: u and its copies (their rows changed), and a vertex on
+        # two sides (its triangles joined across the edge to u may now meet u and a copy)
+        sides = [stay, *held]
+        self.suspects.update((u, *copies))
+        for i, verts in enumerate(held):
             affected |= verts
+            for other in sides[:i + 1]:
+                self.suspects.update(verts & other)
         return affected
 
     def fix_bowties(self, affected, x, v):
@@ -222,8 +230,11 @@ class VertexSplit(TearModel):
         while todo:
             u = todo.pop()
             checked.add(u)
+            if u not in self.suspects:
+                continue            # its fans did not change (one, as the last check found)
             if self.pinned[u] or u in self.held or self.count >= self.capacity:
-                continue
+                continue            # (stays a suspect: checked again when next affected)
+            self.suspects.discard(u)
             fans = self.fans(u)
             if len(fans) > 1:       # separating u can break the fans of its neighbours too
                 todo.extend(sorted(self.separate(u, fans[1:], x, v)))
@@ -268,27 +279,31 @@ class VertexSplit(TearModel):
 
     def fans(self, u):
         """Triangles around u grouped into fans: two are joined when they share an edge at u
-        (two corners); each fan in u's row order, the largest first, ties by smallest index."""
+        (a corner besides u); each fan in u's row order, the largest first, ties by smallest
+        index. (Plain Python: a vertex has a few triangles, and numpy's call overhead on
+        arrays that small cost twice as much.)"""
         row = self.vt[u]
-        tris = row[row >= 0]
-        c = self.tri[tris]
-        joined = ((c[:, None, :, None] == c[None, :, None, :]).sum((2, 3)) >= 2).tolist()
-        label = [-1] * len(tris)
-        count = 0
-        for i in range(len(tris)):          # connected components, a few triangles
-            if label[i] < 0:
-                label[i], todo = count, [i]
-                while todo:
-                    a = todo.pop()
-                    for b, yes in enumerate(joined[a]):
-                        if yes and label[b] < 0:
-                            label[b] = count
-                            todo.append(b)
-                count += 1
-        groups = [[] for _ in range(count)]
-        for t, k in zip(tris.tolist(), label):
-            groups[k].append(t)
-        return sorted(groups, key=lambda g: (-len(g), min(g)))
+        tris = row[row >= 0].tolist()
+        if len(tris) < 2:
+            return [tris] if tris else []
+        label = list(range(len(tris)))      # union-find over the triangles
+
+        def root(i):
+            while label[i] != i:
+                label[i] = i = label[label[i]]
+            return i
+        first = {}                          # corner -> the first triangle that has it
+        for i, corners in enumerate(self.tri[tris].tolist()):
+            for q in corners:
+                if q != u:
+                    k = first.setdefault(q, i)
+                    if k != i:
+                        a, b = root(i), root(k)
+                        label[max(a, b)] = min(a, b)
+        groups = {}
+        for i, t in enumerate(tris):
+            groups.setdefault(root(i), []).append(t)
+        return sorted(groups.values(), key=lambda g: (-len(g), min(g)))
 
     # (numpy on whole rows: these run for every spring around a split)
     def neighbours(self, u, family):
