@@ -17,3 +17,36 @@ def test_drape_gives_taichi_examples_answer():
     assert res["ours_mean_height_0p5s"] == pytest.approx(res["mean_height_0p5s"], abs=0.01)
     assert res["ours_spread_0p5s"] == pytest.approx(res["spread_0p5s"], abs=0.003)
     assert res["ms_per_frame"] > 0 and res["ours_ms_per_frame"] > 0
+
+
+def test_warp_scene_has_warps_springs():
+    # Warp's benchmark cloth (bench/warp.py): every spring of its grid, k = 1000 N/m each on
+    # the rope rule, 0.1 kg a particle, the two corners of its first row fixed
+    import numpy as np
+    from bench.warp import warp_scene, K, MASS
+    from bench.warp_kernels import cloth_arrays
+    from cloth.grid import grid
+    from cloth.physics import stiffness_np
+    n = 12
+    sc = warp_scene(n)
+    top = grid(sc)
+    x, w, pairs, rest = cloth_arrays(n, 0.1, K, 10.0, MASS)
+    assert len(top.springs) == len(pairs) == 2 * n * (n - 1) + 2 * (n - 1) ** 2 + 2 * n * (n - 2)
+    assert np.allclose(np.sort(top.rest_length), np.sort(rest), atol=1e-6)
+    k = stiffness_np((sc.ks, sc.ks_shear, sc.ks_bend), top.family, top.rest_length, False)
+    assert np.allclose(k, K)
+    assert np.allclose(top.mass, MASS)
+    fixed = np.flatnonzero(top.pinned)
+    assert len(fixed) == 2 and np.allclose(sorted(map(tuple, top.rest[fixed])), sorted(map(tuple, x[w == 0])))
+
+
+def test_the_warp_bench_prints_its_table():
+    import subprocess
+    import sys
+    from pathlib import Path
+    r = subprocess.run([sys.executable, "-m", "bench.warp", "--n", "16", "--frames", "2"],
+                       cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert "16 x 16: 256 particles, 1378 springs, 16 substeps" in r.stdout
+    for row in ("| untearable | lanes", "| Provot | lanes", "| tearable | lanes"):
+        assert row in r.stdout
