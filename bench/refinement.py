@@ -1,6 +1,7 @@
 """Refinement study: does the material stay the same as the grid gets finer?
 
-    python -m bench.refinement [--sizes 16,32,64,128] [--seconds 4] [--rule membrane|rope] [--json FILE]
+    python -m bench.refinement [--sizes 16,32,64,128] [--seconds 4] [--rule membrane|rope]
+                               [--cases stretch,cantilever] [--set KEY=VALUE ...] [--json FILE]
 
 The `tear` scene's sheet at n x n, settled under gravity (no hand, no tearing, no Provot limit,
 linear drag to settle), in two cases: `stretch`, hung by its whole top edge (the stretch is set
@@ -10,6 +11,11 @@ bilinear interpolation of the grid, and each size is compared with the next: the
 difference of the sampled positions (m) should shrink as n doubles; its observed rate is
 log2 of the ratio of successive differences. Under the rope rule (k = ks / L for every spring)
 the sheet stiffens with n instead and the stretch halves at each doubling.
+
+--set runs the same sheets under other settings (as main.py's --set; substeps=K also sets
+dt = 1/60/K): `--set integrator=xpbd substeps=20` asks whether a faster solver keeps the
+material, or buys its speed by going soft (the tear-at-scale issue: the settled stretch within
+1.5 times the converged 1.85 mm).
 """
 import dataclasses
 import json
@@ -39,9 +45,10 @@ def placement(case, n):
             "origin": (-0.5, 1.6, -0.5)}
 
 
-def sheet(case, n, rule="membrane"):
+def sheet(case, n, rule="membrane", overrides=()):
     """The tear scene's sheet at n x n for `case`, with the same total mass, the rope rule's
-    values converted at its own n = 32 when rule == 'rope', and substeps at 0.8 of the limit."""
+    values converted at its own n = 32 when rule == 'rope', and substeps at 0.8 of the limit;
+    then any --set overrides (KEY=VALUE strings; substeps=K sets dt = 1/60/K unless dt is set)."""
     base = scenes.load("tear")
     sc = dataclasses.replace(base, name=f"{case}{n}", n=n, drags=(), tear_strain=0.0,
                              strain_limit=0.0, ground=None, drag=3.0, drag_model="linear",
@@ -49,8 +56,14 @@ def sheet(case, n, rule="membrane"):
     if rule == "rope":                      # the old rule, with the values it had at n = 32
         sc = dataclasses.replace(sc, spring_scaling="rope", ks=30.0, ks_shear=6.0, ks_bend=0.5)
     sc = sc.validate()
-    return dataclasses.replace(sc, substeps=stability.stable_substeps(sc),
-                               dt=sc.frame_time / stability.stable_substeps(sc)).validate()
+    sc = dataclasses.replace(sc, substeps=stability.stable_substeps(sc),
+                             dt=sc.frame_time / stability.stable_substeps(sc)).validate()
+    pairs = list(overrides)
+    keys = {p.split("=", 1)[0] for p in pairs}
+    if "substeps" in keys and "dt" not in keys:
+        k = sc.with_overrides([p for p in pairs if p.startswith("substeps=")]).substeps
+        pairs.append(f"dt={sc.frame_time / k!r}")
+    return sc.with_overrides(pairs) if pairs else sc
 
 
 def settle(sc, seconds):
@@ -70,12 +83,12 @@ def sample(x, k=SAMPLES):
     return rows[:, i0] * (1 - f.T)[:, :, None] + rows[:, i0 + 1] * f.T[:, :, None]
 
 
-def study(case, sizes, seconds, rule="membrane"):
+def study(case, sizes, seconds, rule="membrane", overrides=()):
     """Rows: n, substeps, the sampled shape's key figures, and the RMS difference to the
     previous size with its observed rate."""
     rows, prev, prev_d = [], None, None
     for n in sizes:
-        sc = sheet(case, n, rule)
+        sc = sheet(case, n, rule, overrides)
         s = sample(settle(sc, seconds))
         rest = sample(np.asarray(Cloth(sc).positions(), float).reshape(n, n, 3))
         if case == "stretch":           # how much longer the sheet hangs, top to bottom edge
@@ -99,16 +112,30 @@ def main(argv=None):
     ap.add_argument("--sizes", default="16,32,64,128")
     ap.add_argument("--seconds", type=float, default=4.0)
     ap.add_argument("--rule", default="membrane", choices=("membrane", "rope"))
+    ap.add_argument("--cases", default=",".join(CASES), help="stretch, cantilever or both")
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="scene overrides for every sheet, as main.py's --set (integrator=xpbd ...)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    sizes = [int(s) for s in a.sizes.split(",")]
+    try:
+        sizes = [int(s) for s in a.sizes.split(",")]
+    except ValueError:
+        ap.error(f"--sizes: '{a.sizes}' is not a comma-separated list of grid sizes")
+    if min(sizes) < 4:
+        ap.error("--sizes: every size must be at least 4")
+    cases = [c for c in a.cases.split(",") if c]
+    for c in cases:
+        if c not in CASES:
+            ap.error(f"--cases: '{c}' is not one of {', '.join(CASES)}")
+    sheet(cases[0], sizes[0], a.rule, a.set)        # a bad --set: one line, before any run
     out = []
-    print(f"refinement ({a.rule} rule), settled after {a.seconds:g} s; differences between "
-          f"successive sizes at {SAMPLES} x {SAMPLES} common (u, v) points")
+    print(f"refinement ({a.rule} rule{', ' + ' '.join(a.set) if a.set else ''}), settled after "
+          f"{a.seconds:g} s; differences between successive sizes at {SAMPLES} x {SAMPLES} "
+          f"common (u, v) points")
     print("| case | n | substeps | stretch or tip drop (mm) | RMS difference to the previous n (mm) | rate |")
     print("| --- | --- | --- | --- | --- | --- |")
-    for case in CASES:
-        for r in study(case, sizes, a.seconds, a.rule):
+    for case in cases:
+        for r in study(case, sizes, a.seconds, a.rule, a.set):
             out.append(r)
             d, rate = r.get("diff_to_previous_m"), r.get("rate")
             print(f"| {case} | {r['n']} | {r['substeps']} | {1e3 * r['figure_m']:.2f} | "

@@ -29,3 +29,27 @@ def test_a_clamped_sheet_bends_to_a_shape_that_converges():
     d = [r["diff_to_previous_m"] for r in rows[1:]]
     assert d[1] < 0.75 * d[0]
     assert rows[-1]["figure_m"] > 0.5                       # it did fall and bend
+
+
+def test_xpbd_small_steps_soften_the_sheet_as_it_refines(stretch):
+    # bench.refinement --set: XPBD's one sweep a substep at 20 substeps does not reach the
+    # springs' stiffness, and less so on a finer grid (a sweep carries a correction one cell),
+    # so the hung sheet stretches more as n doubles (45 mm at 128 against the converged
+    # 1.85: README); symplectic Euler at its stable step converges (the fixture)
+    from bench.refinement import sheet
+    sc = sheet("stretch", 16, overrides=["integrator=xpbd", "substeps=20"])
+    assert sc.substeps == 20 and sc.dt == pytest.approx(1 / 60 / 20)
+    rows = study("stretch", (8, 16, 32), seconds=3.0, overrides=["integrator=xpbd", "substeps=20"])
+    s = [r["figure_m"] for r in rows]
+    assert s[0] < s[1] < s[2]
+    assert s[2] > 1.5 * stretch[2]["figure_m"]              # past the issue's 1.5x at 32 already
+
+
+def test_the_refinement_tool_refuses_a_bad_set_in_one_line():
+    import subprocess
+    import sys
+    from pathlib import Path
+    r = subprocess.run([sys.executable, "-m", "bench.refinement", "--sizes", "8", "--set", "bogus=1"],
+                       cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True, timeout=300)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and not ln.startswith(("taichi:", "[Taichi]"))]
+    assert r.returncode == 2 and len(lines) == 1 and "unknown parameter 'bogus'" in lines[0], r.stderr
