@@ -12,8 +12,8 @@ difference of the sampled positions (m) should shrink as n doubles; its observed
 log2 of the ratio of successive differences. Under the rope rule (k = ks / L for every spring)
 the sheet stiffens with n instead and the stretch halves at each doubling.
 
---set runs the same sheets under other settings (as main.py's --set; substeps=K also sets
-dt = 1/60/K): `--set integrator=xpbd substeps=20` asks whether a faster solver keeps the
+--set runs the same sheets under other settings (as main.py's --set: substeps=K alone also
+sets dt = 1/60/K): `--set integrator=xpbd substeps=20` asks whether a faster solver keeps the
 material, or buys its speed by going soft (the tear-at-scale issue: the settled stretch within
 1.5 times the converged 1.85 mm).
 """
@@ -48,7 +48,8 @@ def placement(case, n):
 def sheet(case, n, rule="membrane", overrides=()):
     """The tear scene's sheet at n x n for `case`, with the same total mass, the rope rule's
     values converted at its own n = 32 when rule == 'rope', and substeps at 0.8 of the limit;
-    then any --set overrides (KEY=VALUE strings; substeps=K sets dt = 1/60/K unless dt is set)."""
+    then any --set overrides (KEY=VALUE strings, as main.py's --set: substeps=K alone sets
+    dt to a frame over K)."""
     base = scenes.load("tear")
     sc = dataclasses.replace(base, name=f"{case}{n}", n=n, drags=(), tear_strain=0.0,
                              strain_limit=0.0, ground=None, drag=3.0, drag_model="linear",
@@ -58,12 +59,7 @@ def sheet(case, n, rule="membrane", overrides=()):
     sc = sc.validate()
     sc = dataclasses.replace(sc, substeps=stability.stable_substeps(sc),
                              dt=sc.frame_time / stability.stable_substeps(sc)).validate()
-    pairs = list(overrides)
-    keys = {p.split("=", 1)[0] for p in pairs}
-    if "substeps" in keys and "dt" not in keys:
-        k = sc.with_overrides([p for p in pairs if p.startswith("substeps=")]).substeps
-        pairs.append(f"dt={sc.frame_time / k!r}")
-    return sc.with_overrides(pairs) if pairs else sc
+    return sc.with_overrides(list(overrides)) if overrides else sc
 
 
 def settle(sc, seconds):
@@ -124,6 +120,8 @@ def main(argv=None):
     if min(sizes) < 4:
         ap.error("--sizes: every size must be at least 4")
     cases = [c for c in a.cases.split(",") if c]
+    if not cases:
+        ap.error(f"--cases: name one or both of {', '.join(CASES)}")
     for c in cases:
         if c not in CASES:
             ap.error(f"--cases: '{c}' is not one of {', '.join(CASES)}")

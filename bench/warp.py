@@ -1,7 +1,7 @@
 """NVIDIA Warp's CPU cloth benchmark, set up here (python -m bench.warp [--n N] [--frames F]).
 
-Warp ships a cloth benchmark (examples/benchmarks/benchmark_cloth.py in its repository, not in
-its wheel): an N x N grid of spacing 0.1 m lying flat, two corners of one edge fixed, 0.1 kg a
+Warp ships a cloth benchmark (warp/examples/benchmarks/benchmark_cloth.py in its repository,
+not in its wheel): an N x N grid of spacing 0.1 m lying flat, two corners of one edge fixed, 0.1 kg a
 particle, structural, shear and bend springs (one and two cells apart) of k = 1000 N/m and a
 damper of 10 N s/m each, gravity 9.81 m/s^2, no drag, semi-implicit Euler at 16 substeps of a
 60 Hz frame, one second of frames; at N = 128 that is 16,384 particles and 97,026 springs.

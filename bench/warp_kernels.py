@@ -1,6 +1,6 @@
 """Warp's cloth benchmark cloth on Warp's CPU device (bench.warp --warp; needs warp-lang).
 
-The setup of examples/benchmarks/benchmark_cloth.py in Warp's repository, written here (the
+The setup of warp/examples/benchmarks/benchmark_cloth.py in Warp's repository, written here (the
 wheel does not ship it): a spring pass that adds each damped Hooke force to both ends with
 atomics, then a semi-implicit Euler pass that clears the forces, 16 substeps a frame."""
 import numpy as np

@@ -16,22 +16,23 @@ def own_attributes_first(cls):
     """For a @ti.data_oriented class (apply above it): Taichi's data-oriented lookup costs
     about 1.5 us an attribute read, and the tear path reads its numpy mirrors hundreds of times
     a break. The instance's own attributes are read directly; kernels and properties (class
-    attributes) still go through Taichi's lookup, and so do plain methods the first time: what
-    Taichi's lookup returns for a name that is neither (the bound method, as Python's own lookup
-    would) is remembered, and the name read directly after that (a split calls its helpers
-    thousands of times a tear event: about a tenth of the event went to Taichi's lookup)."""
+    attributes) still go through Taichi's lookup, and so do plain methods the first time: a
+    name found to be a plain method of the instance's class (by that class's own MRO) is read
+    directly after that (a split calls its helpers thousands of times a tear event: about a
+    tenth of the event went to Taichi's lookup)."""
     taichi_lookup = cls.__getattribute__
-    plain = set()       # class attributes that are neither kernels nor properties
+    plain = set()       # (class, name): a plain method of that class, neither kernel nor property
 
     def lookup(self, name):
         own = object.__getattribute__(self, "__dict__")
         if name in own:
             return own[name]
-        if name in plain:
+        key = (type(self), name)
+        if key in plain:
             return object.__getattribute__(self, name)
         value = taichi_lookup(self, name)
-        if _plain_method(cls, name):
-            plain.add(name)
+        if _plain_method(type(self), name):
+            plain.add(key)
         return value
     cls.__getattribute__ = lookup
     return cls

@@ -32,6 +32,10 @@ def test_warp_scene_has_warps_springs():
     top = grid(sc)
     x, w, pairs, rest = cloth_arrays(n, 0.1, K, 10.0, MASS)
     assert len(top.springs) == len(pairs) == 2 * n * (n - 1) + 2 * (n - 1) ** 2 + 2 * n * (n - 2)
+    # the same pairs: our particle i * n + j sits at (i h, 0, j h), Warp's x + n y at (x r, 0, y r)
+    ours = {frozenset(((a % n) * n + a // n, (b % n) * n + b // n)) for a, b in top.springs.tolist()}
+    assert ours == {frozenset(p) for p in pairs.tolist()}
+    assert np.allclose(top.rest[:, [0, 2]], x[(np.arange(n * n) % n) * n + np.arange(n * n) // n][:, [0, 2]])
     assert np.allclose(np.sort(top.rest_length), np.sort(rest), atol=1e-6)
     k = stiffness_np((sc.ks, sc.ks_shear, sc.ks_bend), top.family, top.rest_length, False)
     assert np.allclose(k, K)

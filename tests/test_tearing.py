@@ -58,6 +58,47 @@ def test_a_seeded_storm_of_tears_keeps_the_mesh_sound():
     assert mesh_problems(c) == []
 
 
+def storm(check_all, seed=3):
+    """A seeded storm of 300 splits on a 14 x 14 sheet, the hand holding a random dozen
+    particles that change every 20 breaks and letting go halfway (a vertex skipped while held
+    must be fixed once free); check_all: fix_bowties checks every vertex a cut touched, as
+    before the suspects set. Returns the mesh after it and the suspects-invariant violations."""
+    c = Cloth(sheet(n=14, tear_strain=0.3, tear_capacity=1.0))
+    t = c.tearing
+    if check_all:           # every affected vertex a suspect: the old, exhaustive rule
+        separate = t.separate
+
+        def separate_all(u, groups, x, v, far_side=lambda q: False):
+            affected = separate(u, groups, x, v, far_side)
+            t.suspects.update(affected)
+            return affected
+        t.separate = separate_all
+    rng = np.random.default_rng(seed)
+    x = c.x.to_numpy() + rng.normal(0, 0.2 * c.scene.spacing, (c.capacity, 3)).astype(np.float32)
+    v = c.v.to_numpy()
+    missed = 0
+    for k in range(300):
+        t.held = set(rng.integers(0, c.particle_count, 12).tolist()) if k < 150 and k % 20 == 0 \
+            else (set() if k == 150 else t.held)
+        s = int(rng.integers(0, t.springs))
+        if t.alive[s] and t.family[s] != 2 and t.room():
+            t.break_spring(s, x, v)
+        # no vertex outside the suspects has two fans (those inside are pinned or held)
+        missed += sum(len(t.fans(q)) > 1 for q in range(t.count) if q not in t.suspects)
+    return {"tri": t.tri.copy(), "vt": t.vt.copy(), "ends": t.ends[: t.springs].copy(),
+            "alive": t.alive[: t.springs].copy(), "mass": t.mass.copy(), "count": t.count}, missed
+
+
+def test_checking_only_the_suspects_fixes_every_bowtie_an_exhaustive_check_would():
+    # fix_bowties runs fans() only on vertices a separation can change (split.py, separate)
+    fast, missed = storm(check_all=False)
+    full, _ = storm(check_all=True)
+    assert missed == 0
+    assert fast["count"] > 196 + 60
+    for key in fast:
+        assert np.array_equal(fast[key], full[key]), key
+
+
 def test_the_tear_scene_tears_under_its_scripted_drag():
     sc = scenes.load("tear")
     c = Cloth(sc)

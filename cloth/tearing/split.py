@@ -67,7 +67,9 @@ class VertexSplit(TearModel):
         self.vt = c.vt.to_numpy()
         self.color = c.base_color.to_numpy()
         self.stuck, self.substep = {}, 0
-        self.suspects = set()
+        # a grid as built has one fan at every vertex; any other mesh is checked once here
+        self.suspects = set() if c.grid_stencil is not None else {
+            q for q in range(P) if len(self.fans(q)) > 1}
         self.full_warned = False
         self.reserve = min(8, max(1, (self.capacity - P) // 4))
         self.splits = []
@@ -231,7 +233,7 @@ class VertexSplit(TearModel):
             u = todo.pop()
             checked.add(u)
             if u not in self.suspects:
-                continue            # its fans did not change (one, as the last check found)
+                continue            # one fan: as built, or as its last check left it
             if self.pinned[u] or u in self.held or self.count >= self.capacity:
                 continue            # (stays a suspect: checked again when next affected)
             self.suspects.discard(u)
