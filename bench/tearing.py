@@ -6,12 +6,15 @@ python -m bench.tearing --rip 128 [--step] [--set KEY=VALUE ...]: the tear scene
 (substeps raised as --set n does, for symplectic Euler; --set integrator=xpbd substeps=20 runs
 XPBD's small steps), its scripted rip on the fast path (the SIMD lanes) and, with --step, on
 the step-by-step path: the median and slowest simulation time of the rip's frames (t = 0.3 to
-1.8 s, kernels warm), and the torn length (breaks x spacing) at its end."""
+1.8 s, kernels warm), the torn length (breaks x spacing) at its end, and the largest strain
+beyond 5 grid spacings of held or torn particles over the rip (far_strain: the issue's "must
+not buy speed by going soft": at most 0.11)."""
 import dataclasses
 import gc
 import statistics
 import time
 
+import numpy as np
 import taichi as ti
 
 import scenes
@@ -58,9 +61,39 @@ def main(frames=40, rounds=3):
 RIP = (0.3, 1.8)        # the tear scene's drag: grab at 0.3 s, let go at 1.8 s
 
 
+FAR = 5                 # grid spacings: the tear-at-scale issue's "beyond 5 spacings of held or torn"
+
+
+def far_strain(c, P0, n, orig):
+    """The largest strain of a live structural or shear spring whose two ends lie more than FAR
+    grid spacings (rest positions) from every held or torn particle: the strain Provot's limit
+    must hold (0.1) where neither the hand nor a tear excuses it. Torn: the grid particles at
+    the ends of any spring of the cloth as built that was cut or re-pointed; split copies are
+    torn too (they sit on their parents)."""
+    a, b, L, fam, alive = c.springs()
+    S0 = len(orig)
+    changed = (~alive[:S0]) | (a[:S0] != orig[:, 0]) | (b[:S0] != orig[:, 1])
+    special = np.zeros(P0, bool)
+    special[orig[changed].ravel()] = True
+    special[[p for p in c.held_ids if p < P0]] = True
+    grid = special.reshape(n, n)
+    near = np.zeros_like(grid)
+    for di in range(-FAR, FAR + 1):                # a disc of radius FAR: the cells within it
+        for dj in range(-FAR, FAR + 1):
+            if di * di + dj * dj <= FAR * FAR:
+                src = grid[max(0, -di): n - max(0, di), max(0, -dj): n - max(0, dj)]
+                near[max(0, di): n - max(0, -di), max(0, dj): n - max(0, -dj)] |= src
+    near = np.concatenate([near.ravel(), np.ones(max(0, len(c.positions()) - P0), bool)])
+    keep = alive & (fam != 2) & ~near[a] & ~near[b]
+    if not keep.any():
+        return 0.0
+    x = c.positions().astype(np.float64)
+    return float((np.linalg.norm(x[a[keep]] - x[b[keep]], axis=1) / L[keep] - 1.0).max())
+
+
 def rip(n, lanes=True, overrides=()):
     """The tear scene's rip at n x n (and any --set overrides): (frame times over RIP in ms,
-    breaks, torn length m, path, substeps)."""
+    breaks, torn length m, path, substeps, the largest far_strain of the rip's frames)."""
     from cloth.stability import fit_substeps
     pairs = [f"n={n}", *overrides]
     sc, note = fit_substeps(scenes.load("tear").with_overrides(pairs),
@@ -68,7 +101,8 @@ def rip(n, lanes=True, overrides=()):
     gc.collect()
     c = Cloth(sc, lanes=lanes)
     script = DragScript(c, sc.drags)
-    times = []
+    times, far = [], 0.0
+    orig = c.model.top.springs
     while c.time < RIP[1] + 1.5 * sc.frame_time:
         script.before_frame()
         t0 = time.perf_counter()
@@ -76,20 +110,22 @@ def rip(n, lanes=True, overrides=()):
         ti.sync()
         if RIP[0] <= c.time <= RIP[1] + 1e-9:
             times.append(1e3 * (time.perf_counter() - t0))
+            far = max(far, far_strain(c, c.particle_count, n, orig))      # (not timed)
     spacing = sc.size / (n - 1)
     breaks = c.tearing.breaks if c.tearing is not None else 0     # tear_strain=0: cannot tear
-    out = times, breaks, breaks * spacing, c.path(), sc.substeps
+    out = times, breaks, breaks * spacing, c.path(), sc.substeps, far
     c.close()
     return out
 
 
 def rip_table(n, step, overrides=()):
     for lanes in ((True, False) if step else (True,)):
-        times, breaks, length, path, substeps = rip(n, lanes, overrides)
+        times, breaks, length, path, substeps, far = rip(n, lanes, overrides)
         what = " ".join(overrides)
         print(f"tear {n}x{n}{' ' + what if what else ''}, {substeps} substeps, {path}: rip frames (t = {RIP[0]}-{RIP[1]} s, "
               f"{len(times)}) median {statistics.median(times):.1f} ms, slowest "
-              f"{max(times):.1f} ms; {breaks} breaks, torn length {length:.2f} m", flush=True)
+              f"{max(times):.1f} ms; {breaks} breaks, torn length {length:.2f} m; max strain "
+              f"beyond {FAR} spacings of held or torn particles {far:.3f}", flush=True)
 
 
 def cli(argv):

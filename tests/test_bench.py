@@ -54,3 +54,30 @@ def test_the_warp_bench_prints_its_table():
     assert "16 x 16: 256 particles, 1378 springs, 16 substeps" in r.stdout
     for row in ("| untearable | lanes", "| Provot | lanes", "| tearable | lanes"):
         assert row in r.stdout
+
+
+def test_far_strain_sees_a_stretch_away_from_the_hand_and_the_tears_only():
+    # bench.tearing's check of the issue's "strain at most 0.11 beyond 5 spacings of held or
+    # torn particles": one particle pulled 20 % along u, far from everything, is seen; held,
+    # or beside a cut spring, it is excused
+    import dataclasses
+    import numpy as np
+    import scenes
+    from bench.tearing import far_strain
+    from cloth import Cloth
+    n = 16
+    sc = dataclasses.replace(scenes.load("tear"), n=n, drags=(), pinned_edges=(), tear_strain=0.3).validate()
+    c = Cloth(sc)
+    orig = c.model.top.springs
+    p = c.particle_at(8 / 15, 8 / 15)
+    x = c.x.to_numpy()
+    x[p] += 0.2 * sc.spacing * np.asarray(sc.axis_u, np.float32)
+    c.x.from_numpy(x)
+    assert far_strain(c, c.particle_count, n, orig) == pytest.approx(0.2, rel=1e-3)
+    c.grab(p)
+    assert far_strain(c, c.particle_count, n, orig) < 0.01
+    c.release()
+    q = c.particle_at(12 / 15, 8 / 15)               # 4 spacings away: a cut there excuses p
+    s = next(k for k, (a, b) in enumerate(orig.tolist()) if q in (a, b))
+    c.tearing.cut_springs([s])
+    assert far_strain(c, c.particle_count, n, orig) < 0.01
