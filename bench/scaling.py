@@ -12,7 +12,7 @@ from .common import interleaved, machine
 
 SCALING_SIZES = (32, 64, 128, 256, 512)        # on the CPU
 GPU_SIZES = (128, 256, 512, 1024)               # 1024^2: a million particles
-TEAR_SIZES = (32, 64, 128)
+TEAR_SIZES = (32, 64, 128, 256, 512)     # 512^2 takes seconds a frame: its ~620 substeps
 GPU_TEAR_SIZES = (256, 512, 1024)
 
 
