@@ -39,6 +39,7 @@ class Features:
     boxes: int
     tearing: bool
     membrane: bool = False      # spring stiffness on the membrane rule (physics.spring_stiffness)
+    tethers: bool = False       # long-range attachments to the pins (cloth/tethers.py)
 
     @classmethod
     def of(cls, scene, interactive=False, top=None):
@@ -52,7 +53,8 @@ class Features:
                    ground=scene.ground is not None, spheres=len(scene.spheres),
                    boxes=len(scene.boxes),
                    tearing=interactive or scene.tear_strain > 0 or tears_on_force(scene),
-                   membrane=top is not None and membrane(scene, top))
+                   membrane=top is not None and membrane(scene, top),
+                   tethers=bool(scene.tethers) and top is not None and bool(top.pinned.any()))
 
     @property
     def colliders(self):

@@ -13,10 +13,11 @@ solver whose integration needs several launches (CG, XPBD's sweeps) runs the res
 `after_integration`. A fast path (the one-pass `advance`, the SIMD lanes) is a faster form of
 the same passes, built from the same functions of cloth/physics.py.
 """
+import numpy as np
 import taichi as ti
 
 from .model import Family
-from .physics import (drag_force, ground_contact, project_box, sphere_contact, spring_force,
+from .physics import (EPS, drag_force, ground_contact, project_box, sphere_contact, spring_force,
                       push_only, spring_stiffness, strain_correction, wind_force)
 
 SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
@@ -38,6 +39,36 @@ class Physics:
         # positions before the constraints, for correct_velocities
         self.x_pre = g.vector(3, model.real, model.capacity) if model.features.strain_limit else None
         self.bad = g.field(ti.i32, ())
+        # long-range attachments (cloth/tethers.py): each particle's pin and rest distance
+        self.tethers = None
+        if model.features.tethers:
+            from .tethers import Tethers
+            self.tethers = Tethers(model.top, model.capacity, model.scene.spacing)
+            self.tether_anchor = g.field(ti.i32, model.capacity)    # -1: none
+            self.tether_len = g.field(model.real, model.capacity)
+
+    def reset_tethers(self):
+        """Every tether as built (Cloth.reset, and once the fields exist)."""
+        t = self.tethers
+        t.reset()
+        self.tether_anchor.from_numpy(t.anchor.astype(np.int32))
+        self.tether_len.from_numpy(t.length.astype(self.model.np_real))
+        self._cut(np.full(1, -1, np.int32))             # compiled now, not at the first tear
+
+    def cut_tethers(self, splits):
+        """A tear's splits cut tethers (Tethers.cut): the particles cut, now free of them."""
+        cut = self.tethers.cut(splits)
+        if cut:
+            self._cut(np.asarray(cut, np.int32))
+        return cut
+
+    @ti.kernel
+    def _cut(self, parts: ti.types.ndarray()):
+        ti.loop_config(serialize=True)
+        for k in range(parts.shape[0]):
+            if parts[k] >= 0:
+                self.tether_anchor[parts[k]] = -1
+                self.tether_len[parts[k]] = 0.0
 
     # ---------------------------------------------------------------- forces
     @ti.func
@@ -141,6 +172,8 @@ class Physics:
         if ti.static(sweeps > 0):
             self.limit_strain_pass(sweeps)
             self.correct_velocities_pass()
+        if ti.static(self.features.tethers):
+            self.tether_pass()
         if ti.static(self.features.colliders):
             self.collide_pass()
         n = 0
@@ -213,6 +246,26 @@ class Physics:
         for p in range(m.live_particles[None]):
             if self.hand.moves_freely(m.w, p):
                 st.v[p] += (st.x[p] - self.x_pre[p]) / h
+
+    @ti.func
+    def tether_pass(self):
+        """Long-range attachments (Kim et al. 2012): a free particle farther from its pin than
+        its rest distance goes back onto that sphere, the move over h to its velocity (as
+        Provot's correction); per particle, the pins fixed: no order to keep."""
+        h = self.params.dt[None]
+        m, st = self.model, self.state
+        ti.loop_config(serialize=m.loops.light)
+        for p in range(m.live_particles[None]):
+            a = self.tether_anchor[p]
+            if a >= 0 and self.hand.moves_freely(m.w, p):
+                d = st.x[p] - st.x[a]
+                l2 = d.dot(d)
+                inv = ti.rsqrt(ti.max(l2, EPS * EPS))
+                L = self.tether_len[p]
+                if l2 * inv > L:
+                    f = L * inv - 1.0
+                    st.x[p] += f * d
+                    st.v[p] += f * d / h
 
     # ---------------------------------------------------------------- collisions
     @ti.func

@@ -72,6 +72,7 @@ class Scene:
     substeps: int = 32          # substeps per frame
     strain_limit: float = 0.1   # Provot's critical deformation rate; 0 switches it off
     strain_iters: int = 4
+    tethers: int = 0            # 1: long-range attachments to the pins (Kim et al. 2012), cut by tears
     tear_strain: float = 0.0    # strain at which a spring breaks; 0 switches tearing off
     tear_max_per_step: int = 8  # breaks a substep at most, worst first
     tear_capacity: float = 0.5  # spare particle slots for split vertices, as a fraction
@@ -222,6 +223,7 @@ PARAMS = {
     "substeps": Param(int, 1, 100000, help="substeps per frame"),
     "strain_limit": Param(float, 0, 10, help="Provot's limit on stretch, 0.1 = 10 %; 0 = off"),
     "strain_iters": Param(int, 0, 1000, help="strain-limiting sweeps per substep"),
+    "tethers": Param(int, 0, 1, help="1: tether each particle to its nearest pin at its rest distance (Kim et al. 2012); a tear cuts them"),
     "tear_strain": Param(float, 0, 100, help="strain at which a spring breaks; 0 = off"),
     "tear_max_per_step": Param(int, 1, 100000, help="spring breaks a substep at most"),
     "tear_capacity": Param(float, 0, 10, help="spare particles for tearing, fraction of n^2"),

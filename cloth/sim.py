@@ -127,6 +127,8 @@ class Cloth:
         self.state.x.from_numpy(np.pad(x, ((0, self.model.capacity - len(x)), (0, 0))).astype(self.model.np_real))
         self.state.v.fill(0)
         self.hand.release()
+        if self.physics.tethers is not None:
+            self.physics.reset_tethers()
         self.live.scene = None
         self.set_params(self.scene)
         self.frame, self.time = 0, 0.0
@@ -155,6 +157,8 @@ class Cloth:
         if change.splits:
             parents, children = zip(*change.splits)
             self.state.copy_particles(parents, children)
+            if self.physics.tethers is not None:    # a tear cuts the tethers across it
+                change.tethers_cut = self.physics.cut_tethers(change.splits)
         for s in self._solvers.values():
             if hasattr(s, "notify_model_changed"):
                 s.notify_model_changed(change)

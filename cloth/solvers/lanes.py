@@ -124,7 +124,8 @@ class Lanes:
         self.serial = m.loops.lanes
         self.provot = f.strain_limit
         self.tearing = f.tearing
-        self.constrained = f.strain_limit or f.tearing
+        self.tethered = f.tethers      # long-range attachments (cloth/tethers.py)
+        self.constrained = f.strain_limit or f.tearing or f.tethers
         self.P0 = m.particle_count      # grid particles; slots from P0 on are extras
         G2 = 2 * GHOST
         # s[buffer, component, GHOST + ib, GHOST + j]: x, y, z, vx, vy, vz of lane chunks
@@ -170,6 +171,9 @@ class Lanes:
             self.found = g.field(ti.i32, ())
             if xpbd:
                 self.ex_lam = g.field(real, max(1, m.spring_capacity))
+        if self.tethered:
+            self.anc = g.vector(W, real, (3, R, n))       # each particle's pin (where it is)
+            self.tlen = g.vector(W, real, (R, n))         # its rest distance; 0: no tether
         self.extra_springs = []         # python mirror of ex_springs
         self.extra_set = set()
 
@@ -211,6 +215,22 @@ class Lanes:
             sel = self.slot_b == k
             table[r, b[sel]] = np.nonzero(sel)[0]
         self.spring_of.from_numpy(table)
+        if self.tethered:
+            self.write_tethers()
+
+    def write_tethers(self):
+        """The tethers as built (physics.tethers) to the lanes: pins' positions and lengths."""
+        t, n, R, W = self.physics.tethers, self.n, self.R, self.W
+        anc, tl = np.zeros((3, R, n, W)), np.zeros((R, n, W))
+        i = np.arange(W)[None, :] * R + np.arange(R)[:, None]          # (R, W) grid rows
+        ok = i < n
+        p = (np.minimum(i, n - 1)[:, None, :] * n + np.arange(n)[None, :, None])  # (R, n, W)
+        a = np.maximum(t.anchor[p], 0)
+        anc[:] = np.where(ok[:, None, :, None], t.rest[a], 0.0).transpose(3, 0, 1, 2)
+        tl[:] = np.where(ok[:, None, :], t.length[p], 0.0)
+        self.anc.from_numpy(anc.astype(self.model.np_real))
+        self.tlen.from_numpy(tl.astype(self.model.np_real))
+        self._cut_tethers(np.full(1, -1, np.int32))     # compiled now, not at the first tear
 
     # ---- layout
     @ti.func
@@ -443,13 +463,35 @@ class Lanes:
             else:                       # inside the frame's serial loop: a loop, compiled once
                 for _ in range(sweeps):
                     self.limit_sweep(dst, par)
+        if ti.static(self.tethered):
+            if ti.static(par):
+                ti.loop_config(serialize=False)
+            for ib, j in ti.ndrange(self.R, self.n):
+                self.tether_chunk(dst, ib, j)
         if ti.static(late):
             self.collide_pass(dst, par)
             self.exchange(dst, 0, 6, par, False, True)
-        elif ti.static(sweeps > 0):
-            self.exchange(dst, 0, 6, par, True, True)
+        elif ti.static(sweeps > 0 or self.tethered):    # a tether moves any column: all
+            self.exchange(dst, 0, 6, par, ti.static(not self.tethered), True)
         if ti.static(tear):
             self.find_tears(dst)
+
+    @ti.func
+    def tether_chunk(self, b, ib, j):
+        """Long-range attachments of chunk (ib, j) (Physics.tether_pass, the same arithmetic):
+        a free particle farther from its pin than its rest distance goes back onto that
+        sphere, the move over h to its velocity."""
+        gi, gj = ib + GHOST, j + GHOST
+        h = self.params.dt[None]
+        L = self.tlen[ib, j]
+        w = self.w[gi, gj]
+        dx = [self.s[b, e, gi, gj] - self.anc[e, ib, j] for e in ti.static(range(3))]
+        l2 = dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]
+        inv = ti.rsqrt(ti.max(l2, EPS * EPS))
+        f = ti.select((L > 0) & (w > 0) & (l2 * inv > L), L * inv - 1.0, 0.0)
+        for e in ti.static(range(3)):
+            self.s[b, e, gi, gj] += f * dx[e]
+            self.s[b, 3 + e, gi, gj] += f * dx[e] / h
 
     @ti.func
     def limit_sweep(self, dst, par: ti.template()):
@@ -1027,6 +1069,10 @@ class Lanes:
         """Bring the lanes up to the tear model's edit: a stencil spring whose ends or life
         changed gets mask 0 (and, alive, joins the extras); springs made by the split join the
         extras. The masses and the copies' state come with the refresh after the edit."""
+        if self.tethered and change.tethers_cut:
+            cut = [p for p in change.tethers_cut if p < self.P0]
+            if cut:
+                self._cut_tethers(np.asarray(cut, np.int32))
         if not change.springs:
             return
         md = self.model
@@ -1060,6 +1106,14 @@ class Lanes:
                                     np.zeros(1, self.model.np_real))
         self._sync(parts, slots, values, count, new, first, len(self.extra_springs))
         self.ex_synced = len(self.extra_springs)
+
+    @ti.kernel
+    def _cut_tethers(self, parts: ti.types.ndarray()):
+        ti.loop_config(serialize=True)
+        for k in range(parts.shape[0]):
+            if parts[k] >= 0:
+                gi, gj, l = self.lane_of(parts[k])
+                self.tlen[gi - GHOST, gj - GHOST][l] = 0.0
 
     @ti.kernel
     def _sync(self, particles: ti.types.ndarray(), slots: ti.types.ndarray(),

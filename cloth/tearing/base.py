@@ -25,6 +25,7 @@ class Change:
     splits: list = field(default_factory=list)
     breaks: int = 0
     springs: set = field(default_factory=set)
+    tethers_cut: list = field(default_factory=list)     # particles whose tether it cut
 
 
 @ti.data_oriented

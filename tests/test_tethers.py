@@ -1,0 +1,97 @@
+"""Long-range attachments (Kim et al. 2012; cloth/tethers.py, `--set tethers=1`): a soft
+solver keeps a hung sheet its length, the lanes give the step path's answer, a tether holds,
+and a tear cuts the tethers across it."""
+import dataclasses
+
+import numpy as np
+import pytest
+import taichi as ti
+
+import scenes
+from bench.refinement import sample, sheet, study
+from cloth import Cloth
+from cloth.script import DragScript
+
+XPBD = ["integrator=xpbd", "substeps=20"]
+
+
+@pytest.mark.parametrize("lanes", [True, False])
+def test_tethers_keep_xpbds_hung_sheet_its_length(lanes):
+    # without tethers XPBD at 20 substeps hangs the 32 x 32 sheet 2.6 times as far as the
+    # material (tests/test_material.py); with them it is no longer than the material's
+    n = 32
+    conv = study("stretch", (n,), seconds=3.0)[0]["figure_m"]
+    sc = sheet("stretch", n, overrides=XPBD + ["tethers=1"])
+    c = Cloth(sc, lanes=lanes)
+    assert c.path().startswith("lanes") == lanes
+    rest = sample(np.asarray(c.positions(), float).reshape(n, n, 3))
+    for _ in range(180):
+        c.step()
+    s = sample(c.positions().astype(np.float64).reshape(n, n, 3))
+    stretch = float((s[:, 0, 1] - s[:, -1, 1]).mean() - (rest[:, 0, 1] - rest[:, -1, 1]).mean())
+    assert -1e-4 < stretch <= 1.5 * conv
+
+
+def pulled(**kw):
+    sc = dataclasses.replace(scenes.load("tear"), tear_strain=0.0, tethers=1, **kw).validate()
+    a, b = Cloth(sc, real=ti.f64), Cloth(sc, real=ti.f64, lanes=False)
+    assert a.path().startswith("lanes") and b.path() == "step by step"
+    return sc, a, b, DragScript(a, sc.drags), DragScript(b, sc.drags)
+
+
+@pytest.mark.parametrize("integrator", ["symplectic_euler", "xpbd"])
+def test_tethers_on_the_lanes_are_the_step_paths(integrator, monkeypatch):
+    # the scripted pull with tethers in float64: every particle within its rest distance of its
+    # pin after every frame, on both paths, and the two paths together to round-off when the
+    # lanes' Provot visits every chunk. OPEN: with the default LIMIT_MARGIN (chunks flagged
+    # within 0.02 of the limit) the paths part by 0.058 m in this pull (symplectic Euler), so
+    # under tethers Provot acts where the flags do not look; not understood yet
+    from cloth.solvers import lanes
+    monkeypatch.setattr(lanes, "LIMIT_MARGIN", 1.0)
+    sc, a, b, da, db = pulled(integrator=integrator)
+    t = b.physics.tethers
+    anchored = t.anchor[: a.particle_count] >= 0
+    rest = t.length[: a.particle_count][anchored]
+    pins = t.anchor[: a.particle_count][anchored]
+    held = 0
+    for _ in range(40):
+        da.before_frame(), db.before_frame()
+        a.step(), b.step()
+        for c in (a, b):
+            x = c.positions().astype(np.float64)
+            free = ~np.isin(np.flatnonzero(anchored), c.held_ids)
+            d = np.linalg.norm(x[: a.particle_count][anchored] - x[pins], axis=1)
+            assert (d[free] <= rest[free] * (1 + 1e-9) + 1e-12).all()
+            held += int(np.isclose(d[free], rest[free], rtol=1e-6).sum())
+    assert held > 0                      # the tethers did act
+    assert np.abs(a.positions() - b.positions()).max() < 1e-9
+
+
+def test_a_cut_frees_what_hangs_below_it():
+    # a cut across the sheet's middle row cuts the tethers whose rest segment it crosses: the
+    # lower half falls away, the upper half keeps its tethers
+    sc = dataclasses.replace(scenes.load("tear"), drags=(), tear_strain=0.3, tethers=1).validate()
+    c = Cloth(sc)
+    n = sc.n
+    row = n // 2
+    springs = [s for s, (p, q) in enumerate(c.model.top.springs.tolist())
+               if {p % n, q % n} == {row, row + 1} and c.model.top.family[s] != 2]
+    before = int((c.physics.tethers.length > 0).sum())
+    c.notify_model_changed(c.tearing.cut_springs(springs))
+    t = c.physics.tethers
+    below = np.arange(c.particle_count) % n > row + 1
+    above = np.arange(c.particle_count) % n < row - 1
+    assert (t.length[: c.particle_count][below] == 0).all()
+    assert (t.length[: c.particle_count][above] > 0)[np.arange(c.particle_count)[above] % n > 0].all()
+    assert int((t.length > 0).sum()) < before
+    y0 = c.positions()[: c.particle_count][below].mean(0)[1]
+    for _ in range(20):
+        c.step()
+    assert c.positions()[: c.particle_count][below].mean(0)[1] < y0 - 0.2   # it falls
+
+
+def test_tethers_off_compile_nothing():
+    sc = scenes.load("tear")
+    assert sc.tethers == 0
+    c = Cloth(sc)
+    assert c.physics.tethers is None and not c.features.tethers
