@@ -250,9 +250,8 @@ class Physics:
     @ti.func
     def tether_pass(self):
         """Long-range attachments (Kim et al. 2012): a free particle farther from its pin than
-        its rest distance goes back onto that sphere, the move over h to its velocity (as
-        Provot's correction); per particle, the pins fixed: no order to keep."""
-        h = self.params.dt[None]
+        its rest distance goes back onto that sphere and loses the outward part of its
+        velocity; per particle, the pins fixed: no order to keep."""
         m, st = self.model, self.state
         ti.loop_config(serialize=m.loops.light)
         for p in range(m.live_particles[None]):
@@ -263,9 +262,11 @@ class Physics:
                 inv = ti.rsqrt(ti.max(l2, EPS * EPS))
                 L = self.tether_len[p]
                 if l2 * inv > L:
-                    f = L * inv - 1.0
-                    st.x[p] += f * d
-                    st.v[p] += f * d / h
+                    # back onto the sphere; the velocity loses its outward part (an inelastic
+                    # bound: a particle the hand dragged past it and let go is not flung back)
+                    u = d * inv
+                    st.x[p] += (L * inv - 1.0) * d
+                    st.v[p] -= ti.max(st.v[p].dot(u), 0.0) * u
 
     # ---------------------------------------------------------------- collisions
     @ti.func

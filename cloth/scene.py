@@ -110,6 +110,9 @@ class Scene:
     def validate(self) -> "Scene":
         for key, spec in PARAMS.items():
             spec.check(key, getattr(self, key))
+        if self.tethers and self.tear_model != "split":
+            raise SceneError(f"tethers=1 needs tear_model=split (a split cuts the tethers across "
+                             f"it; '{self.tear_model}' never splits)")
         if self.integrator not in INTEGRATORS:
             raise SceneError(f"integrator: '{self.integrator}' is not one of {', '.join(INTEGRATORS)}")
         for u, v in self.pins:

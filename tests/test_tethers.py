@@ -44,7 +44,7 @@ def test_tethers_on_the_lanes_are_the_step_paths(integrator, monkeypatch):
     # the scripted pull with tethers in float64: every particle within its rest distance of its
     # pin after every frame, on both paths, and the two paths together to round-off when the
     # lanes' Provot visits every chunk. OPEN: with the default LIMIT_MARGIN (chunks flagged
-    # within 0.02 of the limit) the paths part by 0.058 m in this pull (symplectic Euler), so
+    # within 0.02 of the limit) the paths part by 0.05 m in this pull (symplectic Euler), so
     # under tethers Provot acts where the flags do not look; not understood yet
     from cloth.solvers import lanes
     monkeypatch.setattr(lanes, "LIMIT_MARGIN", 1.0)
@@ -95,3 +95,28 @@ def test_tethers_off_compile_nothing():
     assert sc.tethers == 0
     c = Cloth(sc)
     assert c.physics.tethers is None and not c.features.tethers
+
+
+def test_a_particle_dragged_past_its_tether_and_let_go_is_not_flung():
+    # held particles are exempt; let go past their tether, they go back onto it without the
+    # jump turning into speed (the velocity only loses its outward part)
+    sc = dataclasses.replace(scenes.load("hanging"), tethers=1).validate()
+    c = Cloth(sc)
+    p = c.particle_at(1.0, 1.0)
+    assert c.grab(p)
+    target = c.positions()[p] + np.array([0.0, -0.3, 0.2])
+    for k in range(10):
+        c.drag_to(c.positions()[p] + (target - c.positions()[p]) / (10 - k))
+        c.step()
+    assert np.linalg.norm(c.positions()[p] - target) < 1e-3
+    c.release()
+    for _ in range(30):
+        c.step()                       # raises Unstable past 200 m/s
+    assert c.stats()["finite"]
+    assert np.abs(c.velocities()).max() < 20.0
+
+
+def test_tethers_need_the_split_model():
+    from cloth.scene import SceneError
+    with pytest.raises(SceneError, match="tear_model=split"):
+        scenes.load("tear").with_overrides(["tethers=1", "tear_model=break"])

@@ -435,7 +435,8 @@ class Lanes:
         watch = ti.static(self.constrained and (sweeps > 0 or tear))
         # after Provot's limit or XPBD's constraints, contacts come last (cloth/passes.py's
         # order), else with the integration
-        late = ti.static((sweeps > 0 or self.xpbd) and (self.features.ground or self.features.spheres))
+        late = ti.static((sweeps > 0 or self.xpbd or self.tethered)
+                         and (self.features.ground or self.features.spheres))
         if ti.static(watch):
             self.n_flag[None] = 0
             ti.loop_config(serialize=True)
@@ -480,18 +481,21 @@ class Lanes:
     def tether_chunk(self, b, ib, j):
         """Long-range attachments of chunk (ib, j) (Physics.tether_pass, the same arithmetic):
         a free particle farther from its pin than its rest distance goes back onto that
-        sphere, the move over h to its velocity."""
+        sphere and loses the outward part of its velocity."""
         gi, gj = ib + GHOST, j + GHOST
-        h = self.params.dt[None]
         L = self.tlen[ib, j]
         w = self.w[gi, gj]
         dx = [self.s[b, e, gi, gj] - self.anc[e, ib, j] for e in ti.static(range(3))]
         l2 = dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]
         inv = ti.rsqrt(ti.max(l2, EPS * EPS))
-        f = ti.select((L > 0) & (w > 0) & (l2 * inv > L), L * inv - 1.0, 0.0)
+        on = (L > 0) & (w > 0) & (l2 * inv > L)
+        f = ti.select(on, L * inv - 1.0, 0.0)
+        vr = (self.s[b, 3, gi, gj] * dx[0] + self.s[b, 4, gi, gj] * dx[1]
+              + self.s[b, 5, gi, gj] * dx[2]) * inv
+        g = ti.select(on, ti.max(vr, 0.0) * inv, 0.0)
         for e in ti.static(range(3)):
             self.s[b, e, gi, gj] += f * dx[e]
-            self.s[b, 3 + e, gi, gj] += f * dx[e] / h
+            self.s[b, 3 + e, gi, gj] -= g * dx[e]
 
     @ti.func
     def limit_sweep(self, dst, par: ti.template()):
