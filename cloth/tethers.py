@@ -41,20 +41,26 @@ class Tethers:
 
     def cut(self, splits):
         """The tethers a tear's splits (parent, copy) cut: those whose rest segment from particle
-        to anchor passes within a spacing of a split vertex. Returns the particles cut."""
-        out = []
-        live = np.flatnonzero(self.length > 0)
+        to anchor passes within a spacing of a split vertex. Returns the particles cut, in
+        order. (All splits at once: a tether one split cuts, a later one would too.)"""
         for parent, child in splits:
             self.root[child] = self.root[parent]
-            if not len(live):
-                break
-            q = self.rest[self.root[parent]]
-            p0, p1 = self.rest[live], self.rest[self.anchor[live]]
-            seg = p1 - p0
-            t = np.clip(((q - p0) * seg).sum(1) / np.maximum((seg * seg).sum(1), 1e-300), 0.0, 1.0)
-            near = np.linalg.norm(p0 + t[:, None] * seg - q, axis=1) < self.spacing
-            out.extend(live[near].tolist())
-            live = live[~near]
+        live = np.flatnonzero(self.length > 0)
+        if not len(live) or not len(splits):
+            return []
+        q = self.rest[self.root[[parent for parent, _ in splits]]]          # (k, 3)
+        p0 = self.rest[live]                                                # (m, 3)
+        seg = self.rest[self.anchor[live]] - p0
+        # a segment can pass within a spacing of q only if q lies in its box grown by one
+        lo, hi = np.minimum(p0, p0 + seg) - self.spacing, np.maximum(p0, p0 + seg) + self.spacing
+        box = ((q[:, None, :] >= lo[None]) & (q[:, None, :] <= hi[None])).all(-1)    # (k, m)
+        ks, ms = np.nonzero(box)
+        if not len(ms):
+            return []
+        a, d, c = p0[ms], seg[ms], q[ks]
+        t = np.clip(((c - a) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0.0, 1.0)
+        near = np.linalg.norm(a + t[:, None] * d - c, axis=1) < self.spacing
+        out = np.unique(live[ms[near]]).tolist()
         self.length[out] = 0.0
         self.anchor[out] = -1
         return out
