@@ -64,13 +64,15 @@ RIP = (0.3, 1.8)        # the tear scene's drag: grab at 0.3 s, let go at 1.8 s
 FAR = 5                 # grid spacings: the tear-at-scale issue's "beyond 5 spacings of held or torn"
 
 
-def far_strain(c, P0, n, orig):
+def far_strain(c):
     """The largest strain of a live structural or shear spring whose two ends lie more than FAR
     grid spacings (rest positions) from every held or torn particle: the strain Provot's limit
     must hold (0.1) where neither the hand nor a tear excuses it. Torn: the grid particles at
     the ends of any spring of the cloth as built that was cut or re-pointed; split copies are
     torn too (they sit on their parents)."""
+    P0, n, orig = c.particle_count, c.scene.n, c.model.top.springs
     a, b, L, fam, alive = c.springs()
+    x = c.positions().astype(np.float64)
     S0 = len(orig)
     changed = (~alive[:S0]) | (a[:S0] != orig[:, 0]) | (b[:S0] != orig[:, 1])
     special = np.zeros(P0, bool)
@@ -83,11 +85,10 @@ def far_strain(c, P0, n, orig):
             if di * di + dj * dj <= FAR * FAR:
                 src = grid[max(0, -di): n - max(0, di), max(0, -dj): n - max(0, dj)]
                 near[max(0, di): n - max(0, -di), max(0, dj): n - max(0, -dj)] |= src
-    near = np.concatenate([near.ravel(), np.ones(max(0, len(c.positions()) - P0), bool)])
+    near = np.concatenate([near.ravel(), np.ones(len(x) - P0, bool)])
     keep = alive & (fam != 2) & ~near[a] & ~near[b]
     if not keep.any():
         return 0.0
-    x = c.positions().astype(np.float64)
     return float((np.linalg.norm(x[a[keep]] - x[b[keep]], axis=1) / L[keep] - 1.0).max())
 
 
@@ -102,7 +103,6 @@ def rip(n, lanes=True, overrides=()):
     c = Cloth(sc, lanes=lanes)
     script = DragScript(c, sc.drags)
     times, far = [], 0.0
-    orig = c.model.top.springs
     while c.time < RIP[1] + 1.5 * sc.frame_time:
         script.before_frame()
         t0 = time.perf_counter()
@@ -110,7 +110,7 @@ def rip(n, lanes=True, overrides=()):
         ti.sync()
         if RIP[0] <= c.time <= RIP[1] + 1e-9:
             times.append(1e3 * (time.perf_counter() - t0))
-            far = max(far, far_strain(c, c.particle_count, n, orig))      # (not timed)
+            far = max(far, far_strain(c))      # (not timed)
     spacing = sc.size / (n - 1)
     breaks = c.tearing.breaks if c.tearing is not None else 0     # tear_strain=0: cannot tear
     out = times, breaks, breaks * spacing, c.path(), sc.substeps, far

@@ -48,7 +48,7 @@ class Physics:
             self.tether_len = g.field(model.real, model.capacity)
 
     def reset_tethers(self):
-        """Every tether as built (Cloth.reset, and once the fields exist)."""
+        """Every tether as built (Cloth.reset)."""
         t = self.tethers
         t.reset()
         self.tether_anchor.from_numpy(t.anchor.astype(np.int32))

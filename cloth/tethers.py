@@ -28,6 +28,11 @@ class Tethers:
                 self.length0[lo:lo + 4096] = d[np.arange(len(k)), k]
         self.length0[top.pinned] = 0.0
         self.anchor0[top.pinned] = -1
+        # each tether's rest segment and its box grown by a spacing: fixed, so cut reads them
+        self.seg = top.rest[np.maximum(self.anchor0, 0)] - top.rest
+        ends = top.rest + self.seg
+        self.lo = np.minimum(top.rest, ends) - spacing
+        self.hi = np.maximum(top.rest, ends) + spacing
         self.reset()
 
     def reset(self):
@@ -41,23 +46,20 @@ class Tethers:
 
     def cut(self, splits):
         """The tethers a tear's splits (parent, copy) cut: those whose rest segment from particle
-        to anchor passes within a spacing of a split vertex. Returns the particles cut, in
-        order. (All splits at once: a tether one split cuts, a later one would too.)"""
+        to anchor passes within a spacing of a split vertex. Returns the particles cut,
+        sorted. (All splits at once: a tether one split cuts, a later one would too.)"""
         for parent, child in splits:
             self.root[child] = self.root[parent]
         live = np.flatnonzero(self.length > 0)
         if not len(live) or not len(splits):
             return []
         q = self.rest[self.root[[parent for parent, _ in splits]]]          # (k, 3)
-        p0 = self.rest[live]                                                # (m, 3)
-        seg = self.rest[self.anchor[live]] - p0
-        # a segment can pass within a spacing of q only if q lies in its box grown by one
-        lo, hi = np.minimum(p0, p0 + seg) - self.spacing, np.maximum(p0, p0 + seg) + self.spacing
-        box = ((q[:, None, :] >= lo[None]) & (q[:, None, :] <= hi[None])).all(-1)    # (k, m)
-        ks, ms = np.nonzero(box)
+        # a segment can pass within a spacing of q only if q lies in its grown box
+        box = ((q[:, None, :] >= self.lo[live][None]) & (q[:, None, :] <= self.hi[live][None])).all(-1)
+        ks, ms = np.nonzero(box)                                            # (k, m) pairs
         if not len(ms):
             return []
-        a, d, c = p0[ms], seg[ms], q[ks]
+        a, d, c = self.rest[live[ms]], self.seg[live[ms]], q[ks]
         t = np.clip(((c - a) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0.0, 1.0)
         near = np.linalg.norm(a + t[:, None] * d - c, axis=1) < self.spacing
         out = np.unique(live[ms[near]]).tolist()

@@ -68,16 +68,16 @@ def test_far_strain_sees_a_stretch_away_from_the_hand_and_the_tears_only():
     n = 16
     sc = dataclasses.replace(scenes.load("tear"), n=n, drags=(), pinned_edges=(), tear_strain=0.3).validate()
     c = Cloth(sc)
-    orig = c.model.top.springs
+    orig = c.model.top.springs          # (to find a spring at q below)
     p = c.particle_at(8 / 15, 8 / 15)
     x = c.x.to_numpy()
     x[p] += 0.2 * sc.spacing * np.asarray(sc.axis_u, np.float32)
     c.x.from_numpy(x)
-    assert far_strain(c, c.particle_count, n, orig) == pytest.approx(0.2, rel=1e-3)
+    assert far_strain(c) == pytest.approx(0.2, rel=1e-3)
     c.grab(p)
-    assert far_strain(c, c.particle_count, n, orig) < 0.01
+    assert far_strain(c) < 0.01
     c.release()
     q = c.particle_at(12 / 15, 8 / 15)               # 4 spacings away: a cut there excuses p
     s = next(k for k, (a, b) in enumerate(orig.tolist()) if q in (a, b))
     c.tearing.cut_springs([s])
-    assert far_strain(c, c.particle_count, n, orig) < 0.01
+    assert far_strain(c) < 0.01

@@ -1073,10 +1073,8 @@ class Lanes:
         """Bring the lanes up to the tear model's edit: a stencil spring whose ends or life
         changed gets mask 0 (and, alive, joins the extras); springs made by the split join the
         extras. The masses and the copies' state come with the refresh after the edit."""
-        if self.tethered and change.tethers_cut:
-            cut = [p for p in change.tethers_cut if p < self.P0]
-            if cut:
-                self._cut_tethers(np.asarray(cut, np.int32))
+        if self.tethered and change.tethers_cut:       # (grid particles: copies have none)
+            self._cut_tethers(np.asarray(change.tethers_cut, np.int32))
         if not change.springs:
             return
         md = self.model
