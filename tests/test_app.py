@@ -3,6 +3,7 @@ with xdotool, quit with Escape, and read from --stats that the cloth was pulled.
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -73,6 +74,14 @@ def xdotool(env, *args):
     subprocess.run(["xdotool", *args], env=env, timeout=30)
 
 
+def release_and_quit(env, p):
+    """Let go of the left button, then quit with Escape and wait for the app to exit."""
+    xdotool(env, "mouseup", "1")
+    time.sleep(0.5)
+    xdotool(env, "key", "Escape")
+    p.wait(timeout=60)
+
+
 def drag_down(env, wid, x, y, step, steps=25):
     """Press the left button at (x, y) and move it down `steps` times by `step` pixels."""
     xdotool(env, "mousemove", "--window", wid, str(x), str(y))
@@ -82,6 +91,36 @@ def drag_down(env, wid, x, y, step, steps=25):
         xdotool(env, "mousemove", "--window", wid, str(x), str(y + step * k))
         time.sleep(0.08)
     time.sleep(0.5)
+
+
+def test_a_press_the_app_sees_late_grabs_what_lay_under_it(display, tmp_path):
+    # the app stopped (a slow frame) while the button went down on the cloth and the cursor
+    # moved on below it: the first frame to see the press must still grab the cloth
+    stats = tmp_path / "app.jsonl"
+    p, env, wid = launch(display, stats, "--width", "640", "--height", "480")
+    try:
+        sc = scenes.load("tear")
+        bottom = np.asarray(sc.origin) + sc.size * np.asarray(sc.axis_v) + 0.5 * sc.size * np.asarray(sc.axis_u)
+        x, y = window_pixel(sc, bottom + np.array([0, 0.02, 0]), 640, 480)
+        xdotool(env, "mousemove", "--window", wid, str(x), str(y))
+        time.sleep(0.5)
+        os.kill(p.pid, signal.SIGSTOP)
+        try:
+            xdotool(env, "mousedown", "1")
+            for k in range(1, 26):
+                xdotool(env, "mousemove", "--window", wid, str(x), str(y + 8 * k))
+        finally:
+            os.kill(p.pid, signal.SIGCONT)
+        deadline = time.time() + 60
+        while lines(stats)[-1]["torn"] == 0 and time.time() < deadline and p.poll() is None:
+            time.sleep(0.3)
+        release_and_quit(env, p)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, p.stderr.read()
+    rows = lines(stats)
+    assert rows[-1]["torn"] > 0, f"no grab: largest strain {max(r['max_strain'] for r in rows):.3f}"
 
 
 def test_drag_in_a_real_window_tears_the_cloth_and_replays(display, tmp_path):
@@ -98,10 +137,7 @@ def test_drag_in_a_real_window_tears_the_cloth_and_replays(display, tmp_path):
         while lines(stats)[-1]["torn"] == 0 and time.time() < deadline and p.poll() is None:
             time.sleep(0.3)
         pulled = lines(stats)[-1]
-        xdotool(env, "mouseup", "1")
-        time.sleep(0.5)
-        xdotool(env, "key", "Escape")
-        p.wait(timeout=60)
+        release_and_quit(env, p)
     finally:
         if p.poll() is None:
             p.kill()

@@ -1,12 +1,11 @@
 """The window with --compare, under Xvfb: a real mouse drag on the right-hand copy reaches both
 copies as the same particle and target, so two copies with the same settings stay identical
 row by row while the drag tears them."""
-import time
 
 import numpy as np
 
 import scenes
-from tests.test_app import display, drag_down, launch, lines, pytestmark, xdotool  # noqa: F401
+from tests.test_app import display, drag_down, launch, lines, pytestmark, release_and_quit  # noqa: F401
 from ui import camera as cam_mod
 from ui import render
 from ui.compare import Copies, widen
@@ -32,10 +31,7 @@ def test_a_drag_on_one_copy_in_the_window_drives_both(display, tmp_path):
         bottom = np.asarray(sc.origin) + sc.size * np.asarray(sc.axis_v) + 0.5 * sc.size * np.asarray(sc.axis_u)
         x, y = pixel(cam, bottom + cp.offsets[1] + np.array([0, 0.03, 0]))
         drag_down(env, wid, x, y, 6)
-        xdotool(env, "mouseup", "1")
-        time.sleep(0.5)
-        xdotool(env, "key", "Escape")
-        p.wait(timeout=60)
+        release_and_quit(env, p)
     finally:
         if p.poll() is None:
             p.kill()

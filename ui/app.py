@@ -35,6 +35,7 @@ KEYS = [("LMB", "grab and pull"), ("ctrl+LMB", "cut"), ("RMB", "orbit"),
 SLIDERS = [("ks", 0.0, 0.0), ("ks_shear", 0.0, 0.0), ("ks_bend", 0.0, 0.0),
            ("kd", 0.0, 0.2), ("drag", 0.0, 2.0), ("strain_limit", 0.0, 0.5),
            ("tear_strain", 0.0, 1.0), ("wind_coeff", 0.0, 5.0)]
+PATH_PICKS = 32             # rays tried along the cursor's path when a press missed
 GRAB_RADIUS = 1.5           # grid spacings around the picked particle held by the hand
 CUT_RADIUS = 0.75           # grid spacings around the cursor's hit whose springs the cut tool breaks
 
@@ -102,6 +103,7 @@ class App:
             self.plots = self.make_plots()
         self.grab = None
         self.mouse_prev = None
+        self.lmb_held = False
         self.cutting = False
         if self.unstable:                   # reset after a blow-up runs again
             self.unstable, self.paused = None, False
@@ -175,10 +177,21 @@ class App:
                             radius=CUT_RADIUS * c.scene.spacing)
             return
         self.cutting = False
-        if w.is_pressed(ti.ui.LMB):
+        fresh = not self.lmb_held
+        self.lmb_held = w.is_pressed(ti.ui.LMB)
+        if self.lmb_held:
             origin, direction = cam_mod.cursor_ray(self.camera, self.aspect(), cur)
             if self.grab is None:
                 p, off = self.pick(origin, direction)
+                if p is None and fresh and d.any():
+                    # a slow frame saw the press only after the cursor had moved on: grab
+                    # what lay first on the way from where it was the frame before
+                    for t in np.arange(0, PATH_PICKS) / PATH_PICKS:
+                        o, dr = cam_mod.cursor_ray(self.camera, self.aspect(), prev + t * d)
+                        p, off = self.pick(o, dr)
+                        if p is not None:
+                            origin, direction = o, dr
+                            break
                 if p is not None and s.apply("grab", particle=p,
                                              radius=GRAB_RADIUS * c.scene.spacing):
                     anchor = c.positions()[p].astype(float) + off    # in the picture
