@@ -29,9 +29,11 @@ A substep, in the order of cloth/passes.py:
   limit       Provot's limit (Provot 1995), Gauss-Seidel over the springs in the step-by-step
               path's colours and order (cloth/grid.py: each in-plane direction split by the
               parity of a row or column), a whole chunk of lanes at a time: a spring longer than
-              (1 + limit) L moves both ends back, split by inverse mass, position and velocity
-              (v += dx / h); a lane's last row writes its far end into the next lane's first
-              row, one lane on. Then the extras' springs, edge by edge. Only chunks whose
+              (1 + limit) L moves both ends back, split by inverse mass; a lane's last row
+              writes its far end into the next lane's first row, one lane on. Then the extras'
+              springs, edge by edge. After the sweeps, v += (x - x_before) / h (Provot's
+              velocity correction, as the step-by-step path's), column by column where a
+              sweep can have moved a particle. Only chunks whose
               springs, as integrated, come within 2 % of the limit are visited (a correction
               can still stretch a spring of a chunk not visited past it: the next substep sees
               it; a pull on the cloth matches the step-by-step path to 1e-9 m in float64,
@@ -171,6 +173,9 @@ class Lanes:
             self.found = g.field(ti.i32, ())
             if xpbd:
                 self.ex_lam = g.field(real, max(1, m.spring_capacity))
+        if self.provot:                 # positions before Provot's sweeps (v += dx / h after)
+            self.xs = g.vector(W, real, (3, R, n))
+            self.ex_xs = g.vector(3, real, max(1, m.capacity - self.P0))
         if self.tethered:
             self.anc = g.vector(W, real, (3, R, n))       # each particle's pin (where it is)
             self.tlen = g.vector(W, real, (R, n))         # its rest distance; 0: no tether
@@ -458,12 +463,14 @@ class Lanes:
             for ib, j in ti.ndrange(self.R, self.n):
                 self.flag_chunk(dst, ib, j, lim)
         if ti.static(sweeps > 0):
+            self.save_extras(dst)
             if ti.static(par):          # each pass a parallel loop of its own: unrolled
                 for _ in ti.static(range(sweeps)):
                     self.limit_sweep(dst, par)
             else:                       # inside the frame's serial loop: a loop, compiled once
                 for _ in range(sweeps):
                     self.limit_sweep(dst, par)
+            self.limit_velocities(dst, par)
         if ti.static(self.tethered):
             if ti.static(par):
                 ti.loop_config(serialize=False)
@@ -510,6 +517,34 @@ class Lanes:
                 for c in range(2):
                     self.limit_colour(dst, k, axis, c, par)
         self.limit_extras(dst)          # (grid ends it moves: in the next exchange's columns)
+
+    @ti.func
+    def save_extras(self, b):
+        """The extras' positions before Provot's sweeps (the grid's: flag_chunk)."""
+        ti.loop_config(serialize=True)
+        for i in range(self.model.live_particles[None] - self.P0):
+            self.ex_xs[i] = self.ex_x[b, i]
+
+    @ti.func
+    def limit_velocities(self, b, par: ti.template()):
+        """Provot's velocity correction after the sweeps, v += (x - x_before) / h (as the
+        step-by-step path's correct_velocities), in the columns a sweep can have moved (a
+        flagged chunk's and its neighbours') and the extras; elsewhere x - x_before is 0."""
+        n = ti.static(self.n)
+        h = self.params.dt[None]
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for j in range(n):
+            if (self.col_flag[j] + self.col_flag[ti.max(j - 1, 0)]
+                    + self.col_flag[ti.min(j + 1, n - 1)]) > 0:
+                gj = j + GHOST
+                for ib in range(self.R):
+                    gi = ib + GHOST
+                    for e in ti.static(range(3)):
+                        self.s[b, 3 + e, gi, gj] += (self.s[b, e, gi, gj] - self.xs[e, ib, j]) / h
+        ti.loop_config(serialize=True)
+        for i in range(self.model.live_particles[None] - self.P0):
+            self.ex_v[b, i] += (self.ex_x[b, i] - self.ex_xs[i]) / h
 
     @ti.func
     def exchange(self, b, k0: ti.template(), k1: ti.template(), par: ti.template(),
@@ -645,7 +680,9 @@ class Lanes:
         n = ti.static(self.n)
         gi, gj = ib + GHOST, j + GHOST
         x0, x1, x2 = self.s[b, X, gi, gj], self.s[b, Y, gi, gj], self.s[b, Z, gi, gj]
-        near = ti.zero(x0) - 1.0
+        if ti.static(self.provot):
+            self.xs[X, ib, j], self.xs[Y, ib, j], self.xs[Z, ib, j] = x0, x1, x2
+        near = ti.Vector([0] * self.W, ti.i32)
         for k, o in ti.static(enumerate(self.stencil)):
             di, dj, fam = ti.static(o[0], o[1], o[2])
             if ti.static(fam != Family.BEND):
@@ -656,8 +693,8 @@ class Lanes:
                 dz = x2 - self.s[b, Z, q, jq]
                 mask = (self.inside[di + GHOST, ib] * self.inside[GHOST, ib]
                         * ti.select(0 <= j + dj < n, 1.0, 0.0) * self.alive[k, ib, j])
-                near = ti.max(near, ti.select(mask > 0, dx * dx + dy * dy + dz * dz - lim * L * L, -1.0))
-        if near.max() > 0:
+                near |= (mask > 0) & (dx * dx + dy * dy + dz * dz > lim * L * L)
+        if any_lane(near):
             self.flag[ib, j] = 1
             ti.atomic_add(self.n_flag[None], 1)
             self.col_flag[j] = 1
@@ -790,10 +827,10 @@ class Lanes:
 
     @ti.func
     def move_ends(self, b, k: ti.template(), ib, j, cf, dx, dy, dz, wp, wq, h,
-                  cross: ti.template()):
-        """Stencil spring k of chunk (ib, j) moves its ends by wp cf x12 and -wq cf x12,
-        positions and velocities (v += dx / h); cross: the far end is in the next lane (a
-        lane's last rows), written there, one lane on, into its first rows."""
+                  cross: ti.template(), vel: ti.template()):
+        """Stencil spring k of chunk (ib, j) moves its ends by wp cf x12 and -wq cf x12, and
+        where vel their velocities too (v += dx / h); cross: the far end is in the next lane
+        (a lane's last rows), written there, one lane on, into its first rows."""
         R = ti.static(self.R)
         di, dj = ti.static(self.stencil[k][0], self.stencil[k][1])
         gi, gj = ib + GHOST, j + GHOST
@@ -802,17 +839,20 @@ class Lanes:
         for e in ti.static(range(3)):
             mp = wp * cf * d[e]
             self.s[b, e, gi, gj] += mp
-            self.s[b, 3 + e, gi, gj] += mp / h
+            if ti.static(vel):
+                self.s[b, 3 + e, gi, gj] += mp / h
         if ti.static(cross):
             for e in ti.static(range(3)):
                 mv = shift(-wq * cf * d[e], 1)
                 self.s[b, e, gi + di - R, jq] += mv
-                self.s[b, 3 + e, gi + di - R, jq] += mv / h
+                if ti.static(vel):
+                    self.s[b, 3 + e, gi + di - R, jq] += mv / h
         else:
             for e in ti.static(range(3)):
                 mv = -wq * cf * d[e]
                 self.s[b, e, q, jq] += mv
-                self.s[b, 3 + e, q, jq] += mv / h
+                if ti.static(vel):
+                    self.s[b, 3 + e, q, jq] += mv / h
 
     # ---- XPBD's constraints (solvers/xpbd.py)
     @ti.func
@@ -909,7 +949,7 @@ class Lanes:
         dl = ti.select(ok, dl, 0.0) * ti.select(stiff, 1.0, 0.0)
         if ti.static(keep):
             self.lam[r, ib, j] = lam + dl
-        self.move_ends(b, k, ib, j, dl * inv, dx, dy, dz, wp, wq, h, cross)
+        self.move_ends(b, k, ib, j, dl * inv, dx, dy, dz, wp, wq, h, cross, True)
 
     @ti.func
     def xpbd_extras(self, b, keep: ti.template()):
@@ -948,9 +988,9 @@ class Lanes:
         """One colour of Provot's limit (Provot 1995): the stencil springs k, (i, j) to
         (i + di, j + dj), whose row (axis 0) or column (axis 1) has parity c; no two share a
         particle. Each spring longer than (1 + limit) L moves both ends back to that length,
-        split by inverse mass (strain_correction), and the moves over h go to the velocities
-        (Provot's velocity correction). A spring whose far end lies in the next lane (the last
-        row of a lane) writes that end's move to the next lane's first row, one lane on."""
+        split by inverse mass (strain_correction), positions only (the velocities after the
+        sweeps, limit_velocities). A spring whose far end lies in the next lane (the last row
+        of a lane) writes that end's move to the next lane's first row, one lane on."""
         n = ti.static(self.n)
         L = self.real(self.stencil[k][3])
         h = self.params.dt[None]
@@ -987,14 +1027,13 @@ class Lanes:
         # strain_correction: dc = -(l - lmax) / (l (w_p + w_q)) x_pq
         cf = ti.select((over > 0) & (valid > 0) & (wp + wq > 0),
                        -over * inv / ti.max(wp + wq, EPS), 0.0)
-        self.move_ends(b, k, ib, j, cf, dx, dy, dz, wp, wq, h, cross)
+        self.move_ends(b, k, ib, j, cf, dx, dy, dz, wp, wq, h, cross, False)
 
     @ti.func
     def limit_extras(self, b):
-        """Provot's correction of the extras' in-plane springs, both ends, positions and
-        velocities (as Physics.limit_spring and correct_velocities)."""
+        """Provot's correction of the extras' in-plane springs, both ends' positions (as
+        Physics.limit_spring; the velocities after the sweeps, limit_velocities)."""
         md, hand = self.model, self.hand
-        h = self.params.dt[None]
         tau = self.params.strain_limit[None]
         ti.loop_config(serialize=True)
         for e in range(self.n_ex[None]):
@@ -1009,8 +1048,8 @@ class Lanes:
                 lmax = (1.0 + tau) * md.spring_L[s]
                 if l > lmax and wa + wb > 0 and l > EPS:
                     dc = -(l - lmax) / (l * (wa + wb)) * d
-                    self.put(b, pa, xa + wa * dc, va + wa * dc / h)
-                    self.put(b, pb, xb - wb * dc, vb - wb * dc / h)
+                    self.put(b, pa, xa + wa * dc, va)       # v: limit_velocities
+                    self.put(b, pb, xb - wb * dc, vb)
                     for p in ti.static([pa, pb]):     # a grid end moved: its column's ghosts
                         if p < self.P0:
                             self.col_flag[p % self.n] = 1
@@ -1039,8 +1078,8 @@ class Lanes:
                     l2 = dx * dx + dy * dy + dz * dz
                     valid = (self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
                              * self.alive[k, ib, j])
-                    hit = ti.select((valid > 0) & (l2 > lim * L * L), 1, 0)
-                    if hit.max() > 0:
+                    hit = (valid > 0) & (l2 > lim * L * L)
+                    if any_lane(hit):
                         # rare: the lanes one by one, a runtime loop (compiled once, not W times)
                         for l in range(self.W):
                             if hit[l] > 0:
@@ -1129,6 +1168,16 @@ class Lanes:
         for k in range(n_ex - first):
             self.ex_springs[first + k] = new[k]
         self.n_ex[None] = n_ex
+
+
+@ti.func
+def any_lane(a):
+    """A lane of the comparison vector a is set: ORed lane by lane, not a.max() over a
+    running ti.max, which kept LLVM from vectorising the flag pass's arithmetic."""
+    r = False
+    for l in ti.static(range(a.n)):
+        r = r | (a[l] != 0)
+    return r
 
 
 @ti.func
