@@ -18,8 +18,8 @@ vectorise.
 
 A substep, in the order of cloth/passes.py:
   integrate   forces (seed eq. 3, 4) and the Euler update per chunk, the hand's particles set
-              on its goal, ground and sphere contacts; each stencil spring multiplied by its
-              alive mask (0 once a tear cut it);
+              on its goal, ground and sphere contacts; where the cloth can tear, each stencil
+              spring of a chunk a tear has touched multiplied by its alive mask (0 once cut);
   extras      split copies made by tears live outside the grid ("extras"), and so do the springs
               a split re-pointed or duplicated: a scalar pass adds their forces (as the impulses
               they give under the Euler update) and moves the extras;
@@ -128,6 +128,7 @@ class Lanes:
         self.tearing = f.tearing
         self.tethered = f.tethers      # long-range attachments (cloth/tethers.py)
         self.constrained = f.strain_limit or f.tearing or f.tethers
+        self.masked = f.tearing         # springs can be cut: alive masks (else all 1, not read)
         self.P0 = m.particle_count      # grid particles; slots from P0 on are extras
         G2 = 2 * GHOST
         # s[buffer, component, GHOST + ib, GHOST + j]: x, y, z, vx, vy, vz of lane chunks
@@ -159,7 +160,9 @@ class Lanes:
             self.lam = g.vector(W, real, (len(self.solve_order), R, n))
         if self.constrained:
             O = len(stencil)
-            self.alive = g.vector(W, real, (O, R, n))    # 1 while the stencil spring is uncut
+            if self.masked:
+                self.alive = g.vector(W, real, (O, R, n))    # 1 while the stencil spring is uncut
+                self.whole = g.field(ti.i32, (R, n))         # 1 while every mask of the chunk is 1
             self.flag = g.field(ti.i32, (R, n))          # 1: near a threshold, visit it
             self.n_flag = g.field(ti.i32, ())            # flagged chunks this substep
             self.col_flag = g.field(ti.i32, n)           # 1: column j holds one (or was moved)
@@ -199,7 +202,9 @@ class Lanes:
         self.s.fill(0)
         if not self.constrained:
             return
-        self.alive.fill(1.0)
+        if self.masked:
+            self.alive.fill(1.0)
+            self.whole.fill(1)
         self.extra_springs, self.extra_set = [], set()
         self.ex_synced = 0              # extra_springs[:ex_synced] are in ex_springs
         # n_ex = 0 through sync's kernel: compiled now, not in the frame of the first tear
@@ -450,7 +455,14 @@ class Lanes:
         if ti.static(par):
             ti.loop_config(serialize=False)
         for ib, j in ti.ndrange(self.R, self.n):
-            self.step_chunk(src, ib, j, target, moving, wind, not late)
+            # two straight-line bodies: a chunk no tear has touched reads no masks
+            if ti.static(self.masked):
+                if self.whole[ib, j]:
+                    self.step_chunk(src, ib, j, target, moving, wind, not late, False)
+                else:
+                    self.step_chunk(src, ib, j, target, moving, wind, not late, True)
+            else:
+                self.step_chunk(src, ib, j, target, moving, wind, not late, False)
         if ti.static(self.constrained):
             self.extras_step(src, target, moving, wind, not late)
         self.exchange(dst, 0, 6, par, False, True)
@@ -582,6 +594,15 @@ class Lanes:
                 self.s[b, c0 + 2, gi, gj] - shift(self.s[b, c0 + 2, q, jq], by))
 
     @ti.func
+    def alive_of(self, k: ti.template(), ib, j):
+        """Stencil spring k's masks in chunk (ib, j): 1 where it is uncut (all 1 where nothing
+        can cut it)."""
+        r = ti.Vector([1.0] * self.W, self.real)
+        if ti.static(self.masked):
+            r = self.alive[k, ib, j]
+        return r
+
+    @ti.func
     def crosses(self, ib, k: ti.template()):
         """Stencil spring k of chunk row ib has its far end in the next lane."""
         r = False
@@ -591,7 +612,8 @@ class Lanes:
 
     # ---- integrate
     @ti.func
-    def step_chunk(self, src, ib, j, target, moving, wind: ti.template(), contacts: ti.template()):
+    def step_chunk(self, src, ib, j, target, moving, wind: ti.template(), contacts: ti.template(),
+                   masked: ti.template()):
         """Chunk (ib, j) through the integration: gravity, drag and wind (seed eq. 3), the
         grid's springs with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), the
         hand, collision projection (Mueller et al. 2007): Euler.advance's physics, lane by
@@ -636,7 +658,7 @@ class Lanes:
                                    push_only(fam, self.features.membrane))
             # columns outside the grid are ghosts (zeros): a scalar mask, no branch
             mask = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
-            if ti.static(self.constrained):
+            if ti.static(masked):
                 mask *= self.alive[k, ib, j]
             a *= mask
             f0 += a * dx
@@ -692,7 +714,7 @@ class Lanes:
                 dy = x1 - self.s[b, Y, q, jq]
                 dz = x2 - self.s[b, Z, q, jq]
                 mask = (self.inside[di + GHOST, ib] * self.inside[GHOST, ib]
-                        * ti.select(0 <= j + dj < n, 1.0, 0.0) * self.alive[k, ib, j])
+                        * ti.select(0 <= j + dj < n, 1.0, 0.0) * self.alive_of(k, ib, j))
                 near |= (mask > 0) & (dx * dx + dy * dy + dz * dz > lim * L * L)
         if any_lane(near):
             self.flag[ib, j] = 1
@@ -934,7 +956,7 @@ class Lanes:
         rate = h * (du * dx + dv * dy + dw * dz) * inv     # u . (x - x0), both ends
         wp, wq = self.w[gi, gj], self.w[q, jq]
         share = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
-        if ti.static(self.constrained):
+        if ti.static(self.masked):
             share *= self.alive[k, ib, j]
         ok = (share > 0) & (wp + wq > 0)
         if ti.static(fam == Family.BEND and self.features.membrane):
@@ -1023,7 +1045,7 @@ class Lanes:
         over = l2 * inv - lmax
         wp, wq = self.w[gi, gj], self.w[q, jq]
         valid = (self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
-                 * self.alive[k, ib, j])
+                 * self.alive_of(k, ib, j))
         # strain_correction: dc = -(l - lmax) / (l (w_p + w_q)) x_pq
         cf = ti.select((over > 0) & (valid > 0) & (wp + wq > 0),
                        -over * inv / ti.max(wp + wq, EPS), 0.0)
@@ -1077,7 +1099,7 @@ class Lanes:
                     dx, dy, dz = self.across(b, X, gi, gj, q, jq)
                     l2 = dx * dx + dy * dy + dz * dz
                     valid = (self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
-                             * self.alive[k, ib, j])
+                             * self.alive_of(k, ib, j))
                     hit = (valid > 0) & (l2 > lim * L * L)
                     if any_lane(hit):
                         # rare: the lanes one by one, a runtime loop (compiled once, not W times)
@@ -1160,10 +1182,13 @@ class Lanes:
     def _sync(self, particles: ti.types.ndarray(), slots: ti.types.ndarray(),
               values: ti.types.ndarray(), count: ti.i32, new: ti.types.ndarray(), first: ti.i32,
               n_ex: ti.i32):
-        ti.loop_config(serialize=True)
-        for k in range(count):
-            gi, gj, l = self.lane_of(particles[k])
-            self.alive[slots[k], gi - GHOST, gj - GHOST][l] = values[k]
+        if ti.static(self.masked):
+            ti.loop_config(serialize=True)
+            for k in range(count):
+                gi, gj, l = self.lane_of(particles[k])
+                self.alive[slots[k], gi - GHOST, gj - GHOST][l] = values[k]
+                if values[k] != 1.0:
+                    self.whole[gi - GHOST, gj - GHOST] = 0
         ti.loop_config(serialize=True)
         for k in range(n_ex - first):
             self.ex_springs[first + k] = new[k]
