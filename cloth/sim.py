@@ -190,22 +190,23 @@ class Cloth:
         """Advance one frame (substeps x dt). Raises Unstable in the frame the state turns
         non-finite. Wind takes the cloth's normals at the frame's start (seed eq. 3)."""
         sc = self.live.scene
-        self.run_substeps(sc.substeps)
+        bad = self.run_substeps(sc.substeps)
         self.frame += 1
         self.time += sc.substeps * sc.dt
-        bad = self.physics.find_nonfinite()
         if bad >= 0:
             raise Unstable(self.frame, bad, sc)
 
     def run_substeps(self, k):
         """k substeps as one frame of k (the hand moves to its target over them): the whole
         frame on the lanes where the solver has them, else substep by substep. The frame
-        count, the clock and the blow-up check are the caller's (step, or the panel's
-        step 1 / 10 / 100)."""
+        count, the clock and raising Unstable are the caller's (step, or the panel's
+        step 1 / 10 / 100). Returns the blow-up check: the first particle whose state is not
+        finite or runs away (Physics.find_nonfinite; the lanes' on their way back), or -1."""
         solver = self.solver
         if self.features.wind and self.live.wind_blows:
             self.physics.compute_normals()
-        if not solver_step_frame(solver, k, self.tear_active(), self.tear_now):
+        bad = solver_step_frame(solver, k, self.tear_active(), self.tear_now)
+        if bad is None:
             moving = self.hand.start_frame() is not None
             for s in range(k):
                 if moving:
@@ -213,7 +214,9 @@ class Cloth:
                 self.substep(s)
             if hasattr(solver, "end_frame"):
                 solver.end_frame(k)
+            bad = self.physics.find_nonfinite()
         self.hand.end_frame()
+        return bad
 
     # ---------------------------------------------------------------- interaction
     def particle_at(self, u, v):
@@ -394,7 +397,8 @@ class Cloth:
 
 
 def solver_step_frame(solver, substeps, tear, on_tear):
-    return hasattr(solver, "step_frame") and solver.step_frame(substeps, tear, on_tear)
+    """The solver's whole frame, if it has one: its blow-up check, else None."""
+    return solver.step_frame(substeps, tear, on_tear) if hasattr(solver, "step_frame") else None
 
 
 def _bytes(dtype):

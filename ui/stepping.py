@@ -12,9 +12,8 @@ def advance_substeps(cloth, k):
     """k substeps now, outside a frame (Cloth.step's loop without the frame count): the hand
     moves to its target over them, time advances by k dt; raises Unstable as a frame does."""
     sc = cloth.params
-    cloth.run_substeps(k)
+    bad = cloth.run_substeps(k)
     cloth.time += k * sc.dt
-    bad = cloth.physics.find_nonfinite()
     if bad >= 0:
         raise Unstable(cloth.frame, bad, sc)
 

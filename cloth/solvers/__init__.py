@@ -4,7 +4,7 @@ stability prediction.
 
 A solver is a class with `substep(s, sweeps, tear) -> candidates` (integrate, then the shared
 constraint passes of cloth/passes.py), and optionally `step_frame(substeps)` (a whole frame in
-one go, where a fast path exists), `notify_model_changed(change)` (a tear changed the
+one go, where a fast path exists, returning its blow-up check; None where it has none), `notify_model_changed(change)` (a tear changed the
 topology) and `restart()` (the state was replaced: drop any history).
 """
 import importlib

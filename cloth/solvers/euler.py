@@ -57,13 +57,13 @@ class Euler(OnLanes):
 
     # ---------------------------------------------------------------- stepping
     def step_frame(self, substeps, tear, on_tear):
-        """A whole frame on the lanes (False where there are none: substep by substep).
-        `tear`: a spring may break; on_tear(n) applies the tear model to n candidates (the
-        lanes stop after the substep that found them, and go on from the next)."""
+        """A whole frame on the lanes, returning their blow-up check (None where there are
+        none: substep by substep). `tear`: a spring may break; on_tear(n) applies the tear
+        model to n candidates (the lanes stop after the substep that found them, and go on
+        from the next)."""
         if self.lanes is None:
-            return False
-        self.lanes.step_frame(substeps, tear, on_tear)
-        return True
+            return None
+        return self.lanes.step_frame(substeps, tear, on_tear)
 
     def substep(self, s, sweeps, tear):
         st = self.state

@@ -51,6 +51,7 @@ import numpy as np
 import taichi as ti
 
 from ..model import Family
+from ..passes import SPEED_LIMIT, nonfinite
 from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
                        sphere_contact, spring_coefficient, spring_stiffness, wind_coefficient,
                        xpbd_dlambda)
@@ -136,6 +137,7 @@ class Lanes:
         self.w = g.vector(W, real, (R + G2, n + G2))    # inverse mass (ghosted); 0 pinned, held
         self.m = g.vector(W, real, (R, n))
         self.held = g.vector(W, real, (R, n))            # 1 where the hand holds the particle
+        self.bad = g.field(ti.i32, ())                    # scatter's blow-up check
         self.off = g.vector(W, real, (3, R, n))          # its offset from the hand's goal (m)
         if f.wind:
             self.nrm = g.vector(W, real, (3, R, n))      # area normals, taken at the frame's start
@@ -346,28 +348,42 @@ class Lanes:
             self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = st.x[p], st.v[p]
 
     @ti.kernel
-    def scatter(self, b: ti.i32):
-        """Lane buffer b and the extras -> the State's x and v."""
+    def scatter(self, b: ti.i32) -> ti.i32:
+        """Lane buffer b and the extras -> the State's x and v. Returns the blow-up check on
+        the way (Physics.find_nonfinite's: the smallest index of a particle whose x or v is
+        not finite or that moves faster than SPEED_LIMIT, else -1), not a pass of its own."""
         st = self.state
+        self.bad[None] = 2147483647
         ti.loop_config(serialize=self.serial)
         for ib, j in ti.ndrange(self.R, self.n):
             for l in ti.static(range(self.W)):
                 p = self.particle(ib, j, l)
                 if p >= 0:
+                    x, v = ti.Vector.zero(self.real, 3), ti.Vector.zero(self.real, 3)
                     for k in ti.static(range(3)):
-                        st.x[p][k] = self.s[b, k, ib + GHOST, j + GHOST][l]
-                        st.v[p][k] = self.s[b, 3 + k, ib + GHOST, j + GHOST][l]
+                        x[k] = self.s[b, k, ib + GHOST, j + GHOST][l]
+                        v[k] = self.s[b, 3 + k, ib + GHOST, j + GHOST][l]
+                    st.x[p], st.v[p] = x, v
+                    if nonfinite(x.sum() + v.sum(), self.real) or v.dot(v) > SPEED_LIMIT ** 2:
+                        ti.atomic_min(self.bad[None], p)
         if ti.static(self.constrained):
             ti.loop_config(serialize=True)
             for p in range(self.P0, self.model.live_particles[None]):
-                st.x[p], st.v[p] = self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0]
+                x, v = self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0]
+                st.x[p], st.v[p] = x, v
+                if nonfinite(x.sum() + v.sum(), self.real) or v.dot(v) > SPEED_LIMIT ** 2:
+                    ti.atomic_min(self.bad[None], p)
+        r = self.bad[None]
+        if r == 2147483647:
+            r = -1
+        return r
 
     # ---- running substeps
     def step_frame(self, substeps, tear, on_tear):
         """A whole frame (Euler.step_frame, XPBD.step_frame). `tear`: a spring may break;
         on_tear(n) applies the tear model to n candidates and returns its Change or None (the
         lanes stop after the substep that found them, scatter, and go on from the next once
-        the topology is synced and the masses refreshed)."""
+        the topology is synced and the masses refreshed). Returns the blow-up check (scatter)."""
         f, prm = self.features, self.params
         wind = bool(f.wind and prm.wind_blows)
         sweeps = prm.scene.strain_iters if f.strain_limit else 0
@@ -386,7 +402,7 @@ class Lanes:
             if change is not None:
                 self.refresh(b, change)
             s = found + 1
-        self.scatter(substeps % 2)
+        return self.scatter(substeps % 2)
 
     def run(self, start, substeps, hand, wind, sweeps, tear, iters=0):
         """Substeps start .. substeps-1 from buffer start % 2; returns the substep after which

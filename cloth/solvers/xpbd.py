@@ -43,12 +43,11 @@ class XPBD(OnLanes):
         return "step by step"
 
     def step_frame(self, substeps, tear, on_tear):
-        """A frame on the lanes; False (substep by substep) without them or while springs
-        break on their constraint force."""
+        """A frame on the lanes, returning their blow-up check; None (substep by substep)
+        without them or while springs break on their constraint force."""
         if self.lanes is None or self.params.scene.tear_force > 0:
-            return False
-        self.lanes.step_frame(substeps, tear, on_tear)
-        return True
+            return None
+        return self.lanes.step_frame(substeps, tear, on_tear)
 
     @ti.kernel
     def predict(self):
