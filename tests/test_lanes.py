@@ -42,7 +42,10 @@ def run(a, b, frames):
 @pytest.mark.parametrize("n", [32, 37])       # 37: rows that do not fill the last lanes
 def test_lanes_match_the_scalar_substep_where_springs_work(n):
     a, b = both(swinging(n))
-    assert run(a, b, 20) < 1e-9
+    # both round differently (the lanes sum a particle's springs in another order); the
+    # swinging cloth's free edge then grows the difference about 3x a frame from frame 13:
+    # 5e-10 m at frame 20 at n = 37, 1.4e-9 since springs are worked out once (push)
+    assert run(a, b, 20) < 1e-8
     assert a.spring_strains((0, 1)).max() > 0.05, "the springs never stretched"
     pins = np.nonzero(a.top.pinned)[0]
     assert np.array_equal(a.positions()[pins], a.top.rest[pins])

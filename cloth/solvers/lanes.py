@@ -20,6 +20,8 @@ A substep, in the order of cloth/passes.py:
   integrate   forces (seed eq. 3, 4) and the Euler update per chunk, the hand's particles set
               on its goal, ground and sphere contacts; where the cloth can tear, each stencil
               spring of a chunk a tear has touched multiplied by its alive mask (0 once cut);
+              in a serial frame each spring is worked out once and its reaction pushed on to
+              the far end's chunk, later in the loop (Newton's third law);
   extras      split copies made by tears live outside the grid ("extras"), and so do the springs
               a split re-pointed or duplicated: a scalar pass adds their forces (as the impulses
               they give under the Euler update) and moves the extras;
@@ -138,6 +140,8 @@ class Lanes:
         self.m = g.vector(W, real, (R, n))
         self.held = g.vector(W, real, (R, n))            # 1 where the hand holds the particle
         self.bad = g.field(ti.i32, ())                    # scatter's blow-up check
+        if self.serial and not xpbd:                      # spring reactions pushed ahead
+            self.facc = g.vector(W, real, (3, R, n + G2))
         self.off = g.vector(W, real, (3, R, n))          # its offset from the hand's goal (m)
         if f.wind:
             self.nrm = g.vector(W, real, (3, R, n))      # area normals, taken at the frame's start
@@ -202,6 +206,8 @@ class Lanes:
         new cloth's (gather never writes the padding rows, and a blow-up leaves NaN there that
         a masked spring term, 0 * NaN, would carry into the next run)."""
         self.s.fill(0)
+        if self.serial and not self.xpbd:
+            self.facc.fill(0)
         if not self.constrained:
             return
         if self.masked:
@@ -470,15 +476,16 @@ class Lanes:
                 self.col_flag[j] = 0
         if ti.static(par):
             ti.loop_config(serialize=False)
+        push = ti.static(not par and not self.xpbd)     # serial: each spring once (push)
         for ib, j in ti.ndrange(self.R, self.n):
             # two straight-line bodies: a chunk no tear has touched reads no masks
             if ti.static(self.masked):
                 if self.whole[ib, j]:
-                    self.step_chunk(src, ib, j, target, moving, wind, not late, False)
+                    self.step_chunk(src, ib, j, target, moving, wind, not late, False, push)
                 else:
-                    self.step_chunk(src, ib, j, target, moving, wind, not late, True)
+                    self.step_chunk(src, ib, j, target, moving, wind, not late, True, push)
             else:
-                self.step_chunk(src, ib, j, target, moving, wind, not late, False)
+                self.step_chunk(src, ib, j, target, moving, wind, not late, False, push)
         if ti.static(self.constrained):
             self.extras_step(src, target, moving, wind, not late)
         self.exchange(dst, 0, 6, par, False, True)
@@ -629,11 +636,15 @@ class Lanes:
     # ---- integrate
     @ti.func
     def step_chunk(self, src, ib, j, target, moving, wind: ti.template(), contacts: ti.template(),
-                   masked: ti.template()):
+                   masked: ti.template(), push: ti.template()):
         """Chunk (ib, j) through the integration: gravity, drag and wind (seed eq. 3), the
         grid's springs with dampers (seed eq. 4), symplectic or explicit Euler (eq. 7), the
         hand, collision projection (Mueller et al. 2007): Euler.advance's physics, lane by
-        lane."""
+        lane. push (a serial loop, chunks in row-major order): each spring is worked out once,
+        at the end a forward stencil slot starts from, which adds its reaction into the far
+        end's accumulator (Newton's third law; the far chunk comes later in the loop), except
+        a spring that crosses into the next lane, whose far chunk came first: both ends work
+        that one out, as without push every spring."""
         n = ti.static(self.n)
         prm, md = self.params, self.model
         dst = 1 - src
@@ -647,6 +658,12 @@ class Lanes:
         v0, v1, v2 = self.s[src, VX, gi, gj], self.s[src, VY, gi, gj], self.s[src, VZ, gi, gj]
         m, w = self.m[ib, j], self.w[gi, gj]
         f0, f1, f2 = m * g[0], m * g[1], m * g[2]
+        if ti.static(push):             # the reactions earlier chunks pushed here
+            f0 += self.facc[0, ib, gj]
+            f1 += self.facc[1, ib, gj]
+            f2 += self.facc[2, ib, gj]
+            for e in ti.static(range(3)):
+                self.facc[e, ib, gj] = ti.zero(f0)
         if ti.static(self.features.drag):
             s = drag_coefficient(m, prm.drag[None], v0, v1, v2, self.features.quadratic_drag)
             f0 -= s * v0
@@ -660,26 +677,24 @@ class Lanes:
             f2 += c * nz
         # the springs as forces; XPBD predicts with the external forces alone
         for k, o in ti.static(enumerate(self.stencil if not self.xpbd else [])):
-            di, dj, fam = ti.static(o[0], o[1], o[2])
-            L = self.real(o[3])
-            q, jq = gi + di, gj + dj
-            kk = spring_stiffness(prm.k_family[None][fam], fam, L, self.features.membrane)
-            dx = x0 - self.s[src, X, q, jq]
-            dy = x1 - self.s[src, Y, q, jq]
-            dz = x2 - self.s[src, Z, q, jq]
-            du = v0 - self.s[src, VX, q, jq]
-            dv = v1 - self.s[src, VY, q, jq]
-            dw = v2 - self.s[src, VZ, q, jq]
-            a = spring_coefficient(dx, dy, dz, du, dv, dw, kk, kd, L,
-                                   push_only(fam, self.features.membrane))
-            # columns outside the grid are ghosts (zeros): a scalar mask, no branch
-            mask = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
-            if ti.static(masked):
-                mask *= self.alive[k, ib, j]
-            a *= mask
-            f0 += a * dx
-            f1 += a * dy
-            f2 += a * dz
+            di, dj = ti.static(o[0], o[1])
+            if ti.static(not push or di > 0 or (di == 0 and dj > 0)):
+                d = self.spring_term(src, k, ib, j, x0, x1, x2, v0, v1, v2, kd, masked)
+                f0 += d[0]
+                f1 += d[1]
+                f2 += d[2]
+                if ti.static(push):     # the reaction, unless the far end is in the next lane
+                    if ti.static(di == 0):
+                        for e in ti.static(range(3)):
+                            self.facc[e, ib, gj + dj] -= d[e]
+                    elif ib + di < self.R:
+                        for e in ti.static(range(3)):
+                            self.facc[e, ib + di, gj + dj] -= d[e]
+            elif ib + di < 0:           # push, a backward slot from the previous lane: here
+                d = self.spring_term(src, k, ib, j, x0, x1, x2, v0, v1, v2, kd, masked)
+                f0 += d[0]
+                f1 += d[1]
+                f2 += d[2]
         # w = 0 (pinned, held, padding) holds a lane still
         y0, n0 = euler_update(x0, v0, f0, w, h, explicit)
         y1, n1 = euler_update(x1, v1, f1, w, h, explicit)
@@ -697,6 +712,34 @@ class Lanes:
         out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
         for k in ti.static(range(6)):
             self.s[dst, k, gi, gj] = out[k][1]
+
+    @ti.func
+    def spring_term(self, src, k: ti.template(), ib, j, x0, x1, x2, v0, v1, v2, kd,
+                    masked: ti.template()):
+        """Stencil spring k's force on chunk (ib, j)'s particles (seed eq. 4), lane by lane:
+        (a dx, a dy, a dz) with a from spring_coefficient, 0 where the spring does not exist
+        (ghost columns, rows past the grid, cut)."""
+        n = ti.static(self.n)
+        prm = self.params
+        di, dj, fam = ti.static(self.stencil[k][0], self.stencil[k][1], self.stencil[k][2])
+        L = self.real(self.stencil[k][3])
+        gi, gj = ib + GHOST, j + GHOST
+        q, jq = gi + di, gj + dj
+        kk = spring_stiffness(prm.k_family[None][fam], fam, L, self.features.membrane)
+        dx = x0 - self.s[src, X, q, jq]
+        dy = x1 - self.s[src, Y, q, jq]
+        dz = x2 - self.s[src, Z, q, jq]
+        du = v0 - self.s[src, VX, q, jq]
+        dv = v1 - self.s[src, VY, q, jq]
+        dw = v2 - self.s[src, VZ, q, jq]
+        a = spring_coefficient(dx, dy, dz, du, dv, dw, kk, kd, L,
+                               push_only(fam, self.features.membrane))
+        # columns outside the grid are ghosts (zeros): a scalar mask, no branch
+        mask = self.inside[di + GHOST, ib] * ti.select(0 <= j + dj < n, 1.0, 0.0)
+        if ti.static(masked):
+            mask *= self.alive[k, ib, j]
+        a *= mask
+        return a * dx, a * dy, a * dz
 
     @ti.func
     def flag_threshold(self):
