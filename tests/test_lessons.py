@@ -82,7 +82,9 @@ def test_euler_blowup(ran):
 
 def test_super_elastic(ran):
     cp, (free, limited) = ran("super_elastic")
-    assert max(r["max_strain"] for r in free) == pytest.approx(0.165, abs=0.003)
+    # the free cloth's worst frame (86 of 90) is chaotic: 0.162 in float32 on either path,
+    # 0.152-0.154 in float64, 0.165 before the lanes summed forces in another order
+    assert max(r["max_strain"] for r in free) == pytest.approx(0.162, abs=0.006)
     assert max(r["max_strain"] for r in limited) == pytest.approx(0.100, abs=5e-4)
 
 
@@ -107,9 +109,12 @@ def test_xpbd_stiffness(ran):
 def test_break_vs_split(ran):
     cp, (broke, split) = ran("break_vs_split")
     assert broke[-1]["particles"] == 32 * 32                  # nothing added
-    assert split[-1]["particles"] == 1070                      # 46 copies made
+    # a rip is chaotic: a change of rounding moves the split's count by several (33 breaks
+    # and 46 copies before the lanes summed forces in another order, 42 and 55 after)
     assert broke[-1]["torn"] == pytest.approx(126, abs=6)
-    assert split[-1]["torn"] == pytest.approx(33, abs=4)
+    assert split[-1]["torn"] == pytest.approx(40, abs=8)
+    assert 30 <= split[-1]["particles"] - 32 * 32 <= 70          # copies made
+    assert broke[-1]["torn"] > 2 * split[-1]["torn"]
     assert all(r["finite"] for r in broke + split)
 
 
