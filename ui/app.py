@@ -175,6 +175,7 @@ class App:
                     s.apply("cut", origin=[float(v) for v in origin - off],     # each copy's own
                             direction=[float(v) for v in direction],
                             radius=CUT_RADIUS * c.scene.spacing)
+            self.lmb_held = True                   # letting go of ctrl is not a new press
             return
         self.cutting = False
         fresh = not self.lmb_held
