@@ -43,9 +43,13 @@ def pulled(**kw):
 def test_tethers_on_the_lanes_are_the_step_paths(integrator, monkeypatch):
     # the scripted pull with tethers in float64: every particle within its rest distance of its
     # pin after every frame, on both paths, and the two paths together to round-off when the
-    # lanes' Provot visits every chunk. OPEN: with the default LIMIT_MARGIN (chunks flagged
-    # within 0.02 of the limit) the paths part by 0.05 m in this pull (symplectic Euler), so
-    # under tethers Provot acts where the flags do not look; not understood yet
+    # lanes' Provot visits every chunk. With the default LIMIT_MARGIN (chunks flagged within
+    # 0.02 of the limit) the paths part by 0.05 m in this pull (symplectic Euler) from frame
+    # 21: tethers hold the sheet at rest length, so the strain is steep at the hand, and the
+    # sweeps' own corrections there stretch springs of chunks not flagged past the limit,
+    # which the step path's sweeps (every spring) correct and the lanes' leave to the next
+    # substep. Visiting a ring of chunks around the flags only shrinks it (8e-4 m at frame
+    # 21 against 1e-2): a Gauss-Seidel sweep carries a correction several springs on
     from cloth.solvers import lanes
     monkeypatch.setattr(lanes, "LIMIT_MARGIN", 1.0)
     sc, a, b, da, db = pulled(integrator=integrator)
