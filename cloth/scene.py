@@ -113,6 +113,9 @@ class Scene:
         if self.tethers and self.tear_model != "split":
             raise SceneError(f"tethers=1 needs tear_model=split (a split cuts the tethers across "
                              f"it; '{self.tear_model}' never splits)")
+        if self.tethers and not (self.pins or self.pinned_edges):
+            raise SceneError(f"tethers=1 needs pins: scene {self.name} pins nothing, so there is "
+                             f"nothing to tether to")
         if self.integrator not in INTEGRATORS:
             raise SceneError(f"integrator: '{self.integrator}' is not one of {', '.join(INTEGRATORS)}")
         for u, v in self.pins:

@@ -124,3 +124,10 @@ def test_tethers_need_the_split_model():
     from cloth.scene import SceneError
     with pytest.raises(SceneError, match="tear_model=split"):
         scenes.load("tear").with_overrides(["tethers=1", "tear_model=break"])
+
+
+def test_tethers_need_pins():
+    from cloth.scene import SceneError
+    assert not (scenes.load("drape").pins or scenes.load("drape").pinned_edges)
+    with pytest.raises(SceneError, match="tethers=1 needs pins"):
+        scenes.load("drape").with_overrides(["tethers=1"])
