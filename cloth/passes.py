@@ -17,8 +17,8 @@ import numpy as np
 import taichi as ti
 
 from .model import Family
-from .physics import (EPS, drag_force, ground_contact, project_box, sphere_contact, spring_force,
-                      push_only, spring_stiffness, strain_correction, wind_force)
+from .physics import (drag_force, ground_contact, project_box, sphere_contact, spring_force,
+                      push_only, spring_stiffness, strain_correction, tether_bound, wind_force)
 
 SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
 SUBSTEP = ("integrate", "limit_strain", "correct_velocities", "collide", "find_tears")
@@ -258,15 +258,10 @@ class Physics:
             a = self.tether_anchor[p]
             if a >= 0 and self.hand.moves_freely(m.w, p):
                 d = st.x[p] - st.x[a]
-                l2 = d.dot(d)
-                inv = ti.rsqrt(ti.max(l2, EPS * EPS))
                 L = self.tether_len[p]
-                if l2 * inv > L:
-                    # back onto the sphere; the velocity loses its outward part (an inelastic
-                    # bound: a particle the hand dragged past it and let go is not flung back)
-                    u = d * inv
-                    st.x[p] += (L * inv - 1.0) * d
-                    st.v[p] -= ti.max(st.v[p].dot(u), 0.0) * u
+                f, g = tether_bound(d.dot(d), st.v[p].dot(d), L, L > 0)
+                st.x[p] += f * d
+                st.v[p] -= g * d
 
     # ---------------------------------------------------------------- collisions
     @ti.func
@@ -301,16 +296,30 @@ class Physics:
         """Smallest index of a particle whose x or v is NaN or infinite, or that moves faster
         than SPEED_LIMIT (a blow-up that Provot's limit keeps finite), else -1."""
         m, st = self.model, self.state
-        self.bad[None] = 2147483647
+        self.bad[None] = NONE_BAD
         ti.loop_config(serialize=m.loops.light)
         for p in range(m.live_particles[None]):
-            vp = st.v[p]
-            if nonfinite(st.x[p].sum() + vp.sum(), self.real) or vp.dot(vp) > SPEED_LIMIT ** 2:
+            if blown_up(st.x[p], st.v[p], self.real):
                 ti.atomic_min(self.bad[None], p)
-        r = self.bad[None]
-        if r == 2147483647:
-            r = -1
-        return r
+        return first_bad(self.bad[None])
+
+
+NONE_BAD = 2147483647   # the blow-up check's start: no particle yet
+
+
+@ti.func
+def blown_up(x, v, real: ti.template()):
+    """A particle whose x or v is NaN or infinite, or that moves faster than SPEED_LIMIT."""
+    return nonfinite(x.sum() + v.sum(), real) or v.dot(v) > SPEED_LIMIT ** 2
+
+
+@ti.func
+def first_bad(b):
+    """The blow-up check's answer: the smallest bad index, or -1 for none."""
+    r = b
+    if r == NONE_BAD:
+        r = -1
+    return r
 
 
 @ti.func

@@ -72,6 +72,19 @@ def spring_coefficient(dx, dy, dz, du, dv, dw, k, kd, L, push):
 
 
 @ti.func
+def tether_bound(l2, vd, L, free):
+    """A long-range attachment (Kim et al. 2012) to a pin at x12 = x - x_pin (l2 = |x12|^2,
+    vd = v . x12): (f, g) with x += f x12, v -= g x12. Past its rest distance L, a free
+    particle goes back onto that sphere and its velocity loses its outward part (an inelastic
+    bound: one the hand dragged past it and let go is not flung back); else (0, 0), and
+    where not `free` (a comparison: tethered, neither pinned nor held). Componentwise:
+    scalars or SIMD lanes."""
+    inv = ti.rsqrt(ti.max(l2, EPS * EPS))
+    on = free & (l2 * inv > L)
+    return ti.select(on, L * inv - 1.0, 0.0), ti.select(on, ti.max(vd * inv, 0.0) * inv, 0.0)
+
+
+@ti.func
 def xpbd_dlambda(C, lam, rate, k, kd, h, wsum):
     """XPBD's update of one distance constraint (Macklin et al. 2016, eq. 18) with its
     damping (eq. 26): alpha~ = 1 / (k h^2), gamma = kd / (k h) (alpha = 1/k, beta = kd),

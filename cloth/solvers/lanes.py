@@ -53,10 +53,10 @@ import numpy as np
 import taichi as ti
 
 from ..model import Family
-from ..passes import SPEED_LIMIT, nonfinite
+from ..passes import NONE_BAD, blown_up, first_bad
 from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
-                       sphere_contact, spring_coefficient, spring_stiffness, wind_coefficient,
-                       xpbd_dlambda)
+                       sphere_contact, spring_coefficient, spring_stiffness, tether_bound,
+                       wind_coefficient, xpbd_dlambda)
 from ..runtime import own_attributes_first
 from ..tearing.base import Change
 
@@ -140,7 +140,8 @@ class Lanes:
         self.m = g.vector(W, real, (R, n))
         self.held = g.vector(W, real, (R, n))            # 1 where the hand holds the particle
         self.bad = g.field(ti.i32, ())                    # scatter's blow-up check
-        if self.serial and not xpbd:                      # spring reactions pushed ahead
+        self.pushes = self.serial and not xpbd            # each spring once (step_chunk's push)
+        if self.pushes:                                   # the reactions pushed ahead
             self.facc = g.vector(W, real, (3, R, n + G2))
         self.off = g.vector(W, real, (3, R, n))          # its offset from the hand's goal (m)
         if f.wind:
@@ -206,7 +207,7 @@ class Lanes:
         new cloth's (gather never writes the padding rows, and a blow-up leaves NaN there that
         a masked spring term, 0 * NaN, would carry into the next run)."""
         self.s.fill(0)
-        if self.serial and not self.xpbd:
+        if self.pushes:
             self.facc.fill(0)
         if not self.constrained:
             return
@@ -359,7 +360,7 @@ class Lanes:
         the way (Physics.find_nonfinite's: the smallest index of a particle whose x or v is
         not finite or that moves faster than SPEED_LIMIT, else -1), not a pass of its own."""
         st = self.state
-        self.bad[None] = 2147483647
+        self.bad[None] = NONE_BAD
         ti.loop_config(serialize=self.serial)
         for ib, j in ti.ndrange(self.R, self.n):
             for l in ti.static(range(self.W)):
@@ -370,19 +371,16 @@ class Lanes:
                         x[k] = self.s[b, k, ib + GHOST, j + GHOST][l]
                         v[k] = self.s[b, 3 + k, ib + GHOST, j + GHOST][l]
                     st.x[p], st.v[p] = x, v
-                    if nonfinite(x.sum() + v.sum(), self.real) or v.dot(v) > SPEED_LIMIT ** 2:
+                    if blown_up(x, v, self.real):
                         ti.atomic_min(self.bad[None], p)
         if ti.static(self.constrained):
             ti.loop_config(serialize=True)
             for p in range(self.P0, self.model.live_particles[None]):
                 x, v = self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0]
                 st.x[p], st.v[p] = x, v
-                if nonfinite(x.sum() + v.sum(), self.real) or v.dot(v) > SPEED_LIMIT ** 2:
+                if blown_up(x, v, self.real):
                     ti.atomic_min(self.bad[None], p)
-        r = self.bad[None]
-        if r == 2147483647:
-            r = -1
-        return r
+        return first_bad(self.bad[None])
 
     # ---- running substeps
     def step_frame(self, substeps, tear, on_tear):
@@ -476,7 +474,7 @@ class Lanes:
                 self.col_flag[j] = 0
         if ti.static(par):
             ti.loop_config(serialize=False)
-        push = ti.static(not par and not self.xpbd)     # serial: each spring once (push)
+        push = ti.static(self.pushes and not par)      # the serial frame: each spring once
         for ib, j in ti.ndrange(self.R, self.n):
             # two straight-line bodies: a chunk no tear has touched reads no masks
             if ti.static(self.masked):
@@ -526,15 +524,11 @@ class Lanes:
         sphere and loses the outward part of its velocity."""
         gi, gj = ib + GHOST, j + GHOST
         L = self.tlen[ib, j]
-        w = self.w[gi, gj]
         dx = [self.s[b, e, gi, gj] - self.anc[e, ib, j] for e in ti.static(range(3))]
         l2 = dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]
-        inv = ti.rsqrt(ti.max(l2, EPS * EPS))
-        on = (L > 0) & (w > 0) & (l2 * inv > L)
-        f = ti.select(on, L * inv - 1.0, 0.0)
-        vr = (self.s[b, 3, gi, gj] * dx[0] + self.s[b, 4, gi, gj] * dx[1]
-              + self.s[b, 5, gi, gj] * dx[2]) * inv
-        g = ti.select(on, ti.max(vr, 0.0) * inv, 0.0)
+        vd = (self.s[b, 3, gi, gj] * dx[0] + self.s[b, 4, gi, gj] * dx[1]
+              + self.s[b, 5, gi, gj] * dx[2])
+        f, g = tether_bound(l2, vd, L, (L > 0) & (self.w[gi, gj] > 0))
         for e in ti.static(range(3)):
             self.s[b, e, gi, gj] += f * dx[e]
             self.s[b, 3 + e, gi, gj] -= g * dx[e]
@@ -570,8 +564,7 @@ class Lanes:
         if ti.static(par):
             ti.loop_config(serialize=False)
         for j in range(n):
-            if (self.col_flag[j] + self.col_flag[ti.max(j - 1, 0)]
-                    + self.col_flag[ti.min(j + 1, n - 1)]) > 0:
+            if self.near_flagged(j):
                 gj = j + GHOST
                 for ib in range(self.R):
                     gi = ib + GHOST
@@ -580,6 +573,14 @@ class Lanes:
         ti.loop_config(serialize=True)
         for i in range(self.model.live_particles[None] - self.P0):
             self.ex_v[b, i] += (self.ex_x[b, i] - self.ex_xs[i]) / h
+
+    @ti.func
+    def near_flagged(self, j):
+        """Column j or a neighbour holds a flagged chunk (or a moved end): what a constraint
+        pass can have moved."""
+        n = ti.static(self.n)
+        return (self.col_flag[j] + self.col_flag[ti.max(j - 1, 0)]
+                + self.col_flag[ti.min(j + 1, n - 1)]) > 0
 
     @ti.func
     def exchange(self, b, k0: ti.template(), k1: ti.template(), par: ti.template(),
@@ -593,8 +594,7 @@ class Lanes:
         for k, e, j in ti.ndrange((k0, k1), GHOST, self.n):
             go = True
             if ti.static(near):
-                go = (self.col_flag[j] + self.col_flag[ti.max(j - 1, 0)]
-                      + self.col_flag[ti.min(j + 1, self.n - 1)]) > 0
+                go = self.near_flagged(j)
             if go:
                 gj = j + GHOST
                 if ti.static(below):
