@@ -10,6 +10,8 @@ far; Physics (the step-by-step path) and Lanes keep field copies and drop the te
 returns."""
 import numpy as np
 
+BLOCK = 64              # tethers to a block of the cut's box tree
+
 
 class Tethers:
     def __init__(self, top, capacity, spacing):
@@ -33,6 +35,17 @@ class Tethers:
         ends = top.rest + self.seg
         self.lo = np.minimum(top.rest, ends) - spacing
         self.hi = np.maximum(top.rest, ends) + spacing
+        # a one-level box tree: tethers ordered by anchor, then as built (on a sheet hung by an
+        # edge, a block is a piece of one column), BLOCK to a block, each block's boxes'
+        # union; a cut tests the blocks' boxes first (testing every tether's box cost 1.4 ms
+        # a split at 128 x 128, a third of a tear event's time)
+        order = np.lexsort((np.arange(P), self.anchor0))
+        self.order = order[self.anchor0[order] >= 0]
+        starts = np.arange(0, len(self.order), BLOCK)
+        self.block_lo, self.block_hi = np.zeros((0, 3)), np.zeros((0, 3))
+        if len(starts):
+            self.block_lo = np.minimum.reduceat(self.lo[self.order], starts)
+            self.block_hi = np.maximum.reduceat(self.hi[self.order], starts)
         self.reset()
 
     def reset(self):
@@ -50,19 +63,29 @@ class Tethers:
         sorted. (All splits at once: a tether one split cuts, a later one would too.)"""
         for parent, child in splits:
             self.root[child] = self.root[parent]
-        live = np.flatnonzero(self.length > 0)
-        if not len(live) or not len(splits):
+        if not len(splits) or not len(self.order):
             return []
         q = self.rest[self.root[[parent for parent, _ in splits]]]          # (k, 3)
-        # a segment can pass within a spacing of q only if q lies in its grown box
-        box = ((q[:, None, :] >= self.lo[live][None]) & (q[:, None, :] <= self.hi[live][None])).all(-1)
-        ks, ms = np.nonzero(box)                                            # (k, m) pairs
+        # a segment can pass within a spacing of q only if q lies in its grown box, and so
+        # in its block's
+        hit = ((q[:, None, :] >= self.block_lo[None]) & (q[:, None, :] <= self.block_hi[None])).all(-1)
+        ks, bs = np.nonzero(hit)
+        if not len(bs):
+            return []
+        span = np.arange(BLOCK)
+        ms = (bs[:, None] * BLOCK + span).ravel()                           # (pair, tether)
+        ks = np.repeat(ks, BLOCK)
+        keep = ms < len(self.order)
+        ms, ks = self.order[ms[keep]], ks[keep]
+        c = q[ks]
+        keep = (self.length[ms] > 0) & (c >= self.lo[ms]).all(1) & (c <= self.hi[ms]).all(1)
+        ms, c = ms[keep], c[keep]
         if not len(ms):
             return []
-        a, d, c = self.rest[live[ms]], self.seg[live[ms]], q[ks]
+        a, d = self.rest[ms], self.seg[ms]
         t = np.clip(((c - a) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0.0, 1.0)
         near = np.linalg.norm(a + t[:, None] * d - c, axis=1) < self.spacing
-        out = np.unique(live[ms[near]]).tolist()
+        out = np.unique(ms[near]).tolist()
         self.length[out] = 0.0
         self.anchor[out] = -1
         return out

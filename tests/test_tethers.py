@@ -131,3 +131,30 @@ def test_tethers_need_pins():
     assert not (scenes.load("drape").pins or scenes.load("drape").pinned_edges)
     with pytest.raises(SceneError, match="tethers=1 needs pins"):
         scenes.load("drape").with_overrides(["tethers=1"])
+
+
+@pytest.mark.parametrize("name", ["tear", "hanging"])
+def test_a_cut_cuts_what_testing_every_tether_would(name):
+    # Tethers.cut tests a box tree's blocks first: the tethers it cuts are exactly those whose
+    # rest segment passes within a spacing of a split vertex (every tether tested), on a sheet
+    # hung by an edge (a block is a piece of a column) and by two corners (blocks are wedges)
+    from cloth.grid import grid
+    from cloth.tethers import Tethers
+    sc = scenes.load(name).with_overrides(["n=24", "jitter=0.002"])
+    top = grid(sc)
+    P = len(top.rest)
+    t = Tethers(top, 2 * P, sc.spacing)
+    length, rest = t.length.copy(), top.rest
+    rng = np.random.default_rng(3)
+    cut_any = 0
+    for e in range(60):
+        splits = [(int(p), P + 2 * e + k) for k, p in enumerate(rng.integers(0, P, 2))]
+        q = rest[[p for p, _ in splits]]
+        a, d = rest, t.seg[:P]
+        u = np.clip((((q[:, None] - a) * d).sum(2)) / np.maximum((d * d).sum(1), 1e-300), 0, 1)
+        gap = np.linalg.norm(a + u[..., None] * d - q[:, None], axis=2).min(0)    # (P,)
+        want = np.flatnonzero((length[:P] > 0) & (gap < sc.spacing)).tolist()
+        assert t.cut(splits) == want
+        length[want] = 0.0
+        cut_any += len(want)
+    assert cut_any > 0 and (t.length == length).all()

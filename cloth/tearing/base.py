@@ -44,11 +44,12 @@ class TearModel:
     def read_candidates(self, n, positions=False):
         """The first n candidates' springs and strains, and with `positions` every slot's
         position (a scratch copy the edit may write), in one launch (three to_numpy calls, a
-        launch each, were a third of a tear event's launches on a 128 x 128 cloth)."""
+        launch each, were a third of a tear event's launches on a 128 x 128 cloth). Slots past
+        the live particles are not read: an edit writes its copies' positions first."""
         n = max(0, min(n, self.candidate_capacity))
         cand = np.empty(max(n, 1), np.int32)
         strain = np.empty(max(n, 1), self.model.np_real)
-        x = np.empty((self.state.capacity if positions else 1, 3), self.model.np_real)
+        x = np.zeros((self.state.capacity if positions else 1, 3), self.model.np_real)
         self._read(cand, strain, x, positions)
         return cand[:n], strain[:n], (x if positions else None)
 
@@ -60,7 +61,7 @@ class TearModel:
             cand[k], strain[k] = self.cand[k], self.cand_strain[k]
         if ti.static(positions):
             ti.loop_config(serialize=True)
-            for p in range(x.shape[0]):
+            for p in range(self.model.live_particles[None]):
                 for c in ti.static(range(3)):
                     x[p, c] = self.state.x[p][c]
 
