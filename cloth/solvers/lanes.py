@@ -218,7 +218,7 @@ class Lanes:
         self.ex_synced = 0              # extra_springs[:ex_synced] are in ex_springs
         # n_ex = 0 through sync's kernel: compiled now, not in the frame of the first tear
         one = np.zeros(1, np.int32)
-        self._sync(one, one, np.zeros(1, self.model.np_real), 0, one - 1, 0, 0)
+        self._sync(one, one, np.zeros(1, self.model.np_real), 0, one - 1, 0, 0, one - 1)
         self._refresh(0, one - 1)       # the same for the refresh after an edit (no rows)
         top, n = self.model.top, self.n
         a, b = top.springs[:, 0], top.springs[:, 1]
@@ -249,7 +249,6 @@ class Lanes:
         tl[:] = np.where(ok[:, None, :], t.length[p], 0.0)
         self.anc.from_numpy(anc.astype(self.model.np_real))
         self.tlen.from_numpy(tl.astype(self.model.np_real))
-        self._cut_tethers(np.full(1, -1, np.int32))     # compiled now, not at the first tear
 
     # ---- layout
     @ti.func
@@ -1193,9 +1192,14 @@ class Lanes:
         """Bring the lanes up to the tear model's edit: a stencil spring whose ends or life
         changed gets mask 0 (and, alive, joins the extras); springs made by the split join the
         extras. The masses and the copies' state come with the refresh after the edit."""
-        if self.tethered and change.tethers_cut:       # (grid particles: copies have none)
-            self._cut_tethers(np.asarray(change.tethers_cut, np.int32))
+        # the tethers it cut (grid particles: copies have none), in the same launch
+        cut = np.asarray(change.tethers_cut if self.tethered and change.tethers_cut else [-1],
+                         np.int32)
         if not change.springs:
+            if cut[0] >= 0:
+                one = np.zeros(1, np.int32)
+                self._sync(one, one, np.zeros(1, self.model.np_real), 0, one - 1,
+                           self.ex_synced, self.ex_synced, cut)
             return
         md = self.model
         S0 = md.spring_count
@@ -1226,21 +1230,19 @@ class Lanes:
         else:
             parts, slots, values = (np.zeros(1, np.int32), np.zeros(1, np.int32),
                                     np.zeros(1, self.model.np_real))
-        self._sync(parts, slots, values, count, new, first, len(self.extra_springs))
+        self._sync(parts, slots, values, count, new, first, len(self.extra_springs), cut)
         self.ex_synced = len(self.extra_springs)
-
-    @ti.kernel
-    def _cut_tethers(self, parts: ti.types.ndarray()):
-        ti.loop_config(serialize=True)
-        for k in range(parts.shape[0]):
-            if parts[k] >= 0:
-                gi, gj, l = self.lane_of(parts[k])
-                self.tlen[gi - GHOST, gj - GHOST][l] = 0.0
 
     @ti.kernel
     def _sync(self, particles: ti.types.ndarray(), slots: ti.types.ndarray(),
               values: ti.types.ndarray(), count: ti.i32, new: ti.types.ndarray(), first: ti.i32,
-              n_ex: ti.i32):
+              n_ex: ti.i32, cut: ti.types.ndarray()):
+        if ti.static(self.tethered):
+            ti.loop_config(serialize=True)
+            for k in range(cut.shape[0]):
+                if cut[k] >= 0:
+                    gi, gj, l = self.lane_of(cut[k])
+                    self.tlen[gi - GHOST, gj - GHOST][l] = 0.0
         if ti.static(self.masked):
             ti.loop_config(serialize=True)
             for k in range(count):
