@@ -55,7 +55,9 @@ def test_springs_100_times_stiffer(name):
     sc = hard_scene(name)
     stiff = dataclasses.replace(sc, ks=100 * sc.ks, ks_shear=100 * sc.ks_shear, ks_bend=100 * sc.ks_bend)
     c = Cloth(stiff)
-    assert outcome(c, 40, DragScript(c, stiff.drags)) == expected(stiff) == "unstable"
+    # the Euler scenes past their limit report it; XPBD's (rip) has none and holds
+    assert expected(stiff) == ("sane" if sc.integrator == "xpbd" else "unstable")
+    assert outcome(c, 40, DragScript(c, stiff.drags)) == expected(stiff)
 
 
 @pytest.mark.parametrize("integrator", INTEGRATORS)

@@ -84,10 +84,15 @@ def test_a_finer_or_stiffer_cloth_gets_the_substeps_it_needs(name):
     sc = scenes.load(name)
     n = 40 if name != "drape" else 64
     pairs = [f"n={n}", f"mass={sc.mass * (n / sc.n) ** 2}", f"ks={100 * sc.ks}"]
-    raised, said = stability.fit_substeps(sc.with_overrides(pairs), ["n", "mass", "ks"])
-    assert said and f"to {raised.substeps}" in said and raised.substeps > sc.substeps
-    assert raised.dt * raised.substeps == pytest.approx(sc.frame_time)
-    assert raised.dt <= 0.8 * stability.max_stable_dt(grid.grid(raised), raised) * 1.0001
+    asked = sc.with_overrides(pairs)
+    raised, said = stability.fit_substeps(asked, ["n", "mass", "ks"])
+    if sc.integrator == "xpbd":      # (rip) no step limit: nothing to raise, and it holds
+        assert stability.max_stable_dt(grid.grid(asked), asked) == float("inf")
+        assert (raised, said) == (asked, None)
+    else:
+        assert said and f"to {raised.substeps}" in said and raised.substeps > sc.substeps
+        assert raised.dt * raised.substeps == pytest.approx(sc.frame_time)
+        assert raised.dt <= 0.8 * stability.max_stable_dt(grid.grid(raised), raised) * 1.0001
     c = Cloth(raised)
     script = DragScript(c, raised.drags)
     for _ in range(5):

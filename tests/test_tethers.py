@@ -158,3 +158,15 @@ def test_a_cut_cuts_what_testing_every_tether_would(name):
         length[want] = 0.0
         cut_any += len(want)
     assert cut_any > 0 and (t.length == length).all()
+
+
+def test_the_rip_scene_is_the_tear_benchmarks_rip_at_128():
+    # the README's rip figures (python -m bench.tearing --rip 128 --set integrator=xpbd
+    # substeps=20 tethers=1) describe the rip scene: the same scene but for its name
+    from cloth.stability import fit_substeps
+    pairs = ["n=128", *XPBD, "tethers=1"]
+    bench, _ = fit_substeps(scenes.load("tear").with_overrides(pairs),
+                            [p.split("=")[0] for p in pairs])
+    rip = scenes.load("rip")
+    assert rip.tethers == 1 and rip.n == 128
+    assert dataclasses.replace(rip, name=bench.name, summary=bench.summary) == bench
