@@ -94,28 +94,40 @@ def far_strain(c):
 
 def rip(n, lanes=True, overrides=()):
     """The tear scene's rip at n x n (and any --set overrides): (frame times over RIP in ms,
-    breaks, torn length m, path, substeps, the largest far_strain of the rip's frames)."""
+    breaks, torn length m, path, substeps, the largest far_strain of the rip's frames).
+    Two runs of the same rip (bit-identical: tests/test_determinism.py): one timed, one that
+    reads the strains between frames (their numpy work between timed frames slowed the frames
+    after it: at 128 x 128 the median by 4-7 ms and the slowest frames by 20-50 ms)."""
     from cloth.stability import fit_substeps
     pairs = [f"n={n}", *overrides]
     sc, note = fit_substeps(scenes.load("tear").with_overrides(pairs),
                             [p.split("=", 1)[0] for p in pairs])
     gc.collect()
     c = Cloth(sc, lanes=lanes)
-    script = DragScript(c, sc.drags)
-    times, far = [], 0.0
-    while c.time < RIP[1] + 1.5 * sc.frame_time:
-        script.before_frame()
-        t0 = time.perf_counter()
-        c.step()
-        ti.sync()
-        if RIP[0] <= c.time <= RIP[1] + 1e-9:
-            times.append(1e3 * (time.perf_counter() - t0))
-            far = max(far, far_strain(c))      # (not timed)
+    out = []
+    for timed in (True, False):
+        if not timed:
+            c.reset()
+        script = DragScript(c, sc.drags)
+        times, far = [], 0.0
+        while c.time < RIP[1] + 1.5 * sc.frame_time:
+            script.before_frame()
+            t0 = time.perf_counter()
+            c.step()
+            ti.sync()
+            if RIP[0] <= c.time <= RIP[1] + 1e-9:
+                if timed:
+                    times.append(1e3 * (time.perf_counter() - t0))
+                else:
+                    far = max(far, far_strain(c))
+        breaks = c.tearing.breaks if c.tearing is not None else 0     # tear_strain=0: cannot tear
+        out.append((times, breaks, far))
+    (times, breaks, _), (_, again, far) = out
+    assert again == breaks, f"the rip's rerun tore {again} springs, the timed run {breaks}"
     spacing = sc.size / (n - 1)
-    breaks = c.tearing.breaks if c.tearing is not None else 0     # tear_strain=0: cannot tear
-    out = times, breaks, breaks * spacing, c.path(), sc.substeps, far
+    result = times, breaks, breaks * spacing, c.path(), sc.substeps, far
     c.close()
-    return out
+    return result
 
 
 def rip_table(n, step, overrides=()):
