@@ -40,6 +40,7 @@ class Features:
     tearing: bool
     membrane: bool = False      # spring stiffness on the membrane rule (physics.spring_stiffness)
     tethers: bool = False       # long-range attachments to the pins (cloth/tethers.py)
+    self_collision: bool = False    # the cloth against itself (cloth/selfcollision.py)
 
     @classmethod
     def of(cls, scene, interactive=False, top=None):
@@ -54,7 +55,8 @@ class Features:
                    boxes=len(scene.boxes),
                    tearing=interactive or scene.tear_strain > 0 or tears_on_force(scene),
                    membrane=top is not None and membrane(scene, top),
-                   tethers=bool(scene.tethers) and top is not None and bool(top.pinned.any()))
+                   tethers=bool(scene.tethers) and top is not None and bool(top.pinned.any()),
+                   self_collision=bool(scene.self_collision))
 
     @property
     def colliders(self):

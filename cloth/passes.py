@@ -5,6 +5,8 @@ sections 2 to 5). In order:
                          (eq. 7, eq. 10, BDF2 or XPBD)
     limit_strain         Provot's constraints, Gauss-Seidel, colour by colour
     correct_velocities   v += (x - x_before) / h for what the constraints moved
+    tethers              long-range attachments to the pins (cloth/tethers.py)
+    self_collide         particles kept apart (cloth/selfcollision.py)
     collide              projection onto ground, spheres, boxes (Mueller et al. 2007)
     find_tears           the tear model's candidates
 
@@ -46,6 +48,11 @@ class Physics:
             self.tethers = Tethers(model.top, model.capacity, model.scene.spacing)
             self.tether_anchor = g.field(ti.i32, model.capacity)    # -1: none
             self.tether_len = g.field(model.real, model.capacity)
+        self.selfc = None
+        if model.features.self_collision:
+            from .selfcollision import SelfCollision
+            self.selfc = SelfCollision(model, state, params, hand, g,
+                                       model.scene.self_gap_target)
 
     def reset_tethers(self):
         """Every tether as built (Cloth.reset)."""
@@ -174,6 +181,8 @@ class Physics:
             self.correct_velocities_pass()
         if ti.static(self.features.tethers):
             self.tether_pass()
+        if ti.static(self.features.self_collision):
+            self.selfc.pass_()
         if ti.static(self.features.colliders):
             self.collide_pass()
         n = 0

@@ -94,6 +94,8 @@ class Scene:
     boxes: tuple = ()
     friction: float = 0.3
     thickness: float = 0.002    # collision margin (m)
+    self_collision: int = 0     # 1: the cloth collides with itself (cloth/selfcollision.py)
+    self_thickness: float = 0.0  # closest two particles may come (m); 0: the grid spacing
     # look and script
     camera: tuple = ((0.0, 0.6, 2.6), (0.0, 0.5, 0.0))   # position, look-at
     drags: tuple = ()
@@ -106,6 +108,11 @@ class Scene:
     @property
     def spacing(self) -> float:
         return self.size / (self.n - 1)
+
+    @property
+    def self_gap_target(self) -> float:
+        """Self-collision's thickness: self_thickness, or the grid spacing where it is 0."""
+        return self.self_thickness or self.spacing
 
     def validate(self) -> "Scene":
         for key, spec in PARAMS.items():
@@ -241,6 +248,9 @@ PARAMS = {
     "xpbd_iters": Param(int, 1, 10000, help="xpbd: constraint sweeps a substep"),
     "friction": Param(float, 0, 10, help="Coulomb friction against colliders"),
     "thickness": Param(float, 0, 1, help="collision margin (m)", unit="m"),
+    "self_collision": Param(int, 0, 1, help="1: the cloth collides with itself (particles kept self_thickness apart)"),
+    "self_thickness": Param(float, 0, 1, unit="m",
+                            help="closest two particles not neighbours at rest may come (m); 0 = the grid spacing"),
     "jitter": Param(float, 0, 100, help="random offset of the cloth at start (m)", unit="m"),
     "fps": Param(int, 1, 1000, help="frames per simulated second", unit="1/s"),
 }

@@ -11,6 +11,8 @@ put together from a scene, and one step.
 A substep is the pass list of cloth/passes.py; `Cloth` is the narrow API the window, the
 recorder, the benchmarks and the tests use: step, grab/drag_to/release, pick, stats, views.
 """
+import sys
+
 import numpy as np
 import taichi as ti
 
@@ -129,6 +131,8 @@ class Cloth:
         self.hand.release()
         if self.physics.tethers is not None:
             self.physics.reset_tethers()
+        if self.physics.selfc is not None:
+            self.physics.selfc.reset(self.top.rest)
         self.live.scene = None
         self.set_params(self.scene)
         self.frame, self.time = 0, 0.0
@@ -159,6 +163,8 @@ class Cloth:
             self.state.copy_particles(parents, children)
             if self.physics.tethers is not None:    # a tear cuts the tethers across it
                 change.tethers_cut = self.physics.cut_tethers(change.splits)
+            if self.physics.selfc is not None:      # the copies join the neighbour lists
+                self.physics.selfc.rebuild_soon()
         for s in self._solvers.values():
             if hasattr(s, "notify_model_changed"):
                 s.notify_model_changed(change)
@@ -193,6 +199,10 @@ class Cloth:
         bad = self.run_substeps(sc.substeps)
         self.frame += 1
         self.time += sc.substeps * sc.dt
+        if self.physics.selfc is not None:
+            said = self.physics.selfc.check_dropped()
+            if said:
+                print(said, file=sys.stderr)
         if bad >= 0:
             raise Unstable(self.frame, bad, sc)
 
@@ -353,6 +363,7 @@ class Cloth:
             "potential_energy": float(np.sum(m * sc.gravity * x[:, 1]) + elastic),
             "penetration": float(self.penetration(x)),
             "finite": finite,
+            **({"self_gap": self.physics.selfc.smallest_gap()} if self.physics.selfc is not None else {}),
         }
 
     def penetration(self, x=None):

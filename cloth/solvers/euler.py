@@ -30,7 +30,7 @@ class Euler(OnLanes):
         # A grid that cannot tear gathers its springs from fixed offsets (no lists to read),
         # and without constraints between particles a substep is one pass (advance).
         self.stencil = m.grid_stencil if not f.tearing else None
-        self.fused = not (f.strain_limit or f.tearing or f.wind or f.tethers)
+        self.fused = not (f.strain_limit or f.tearing or f.wind or f.tethers or f.self_collision)
         # On the CPU a grid runs W particles an iteration (lanes); box colliders need the
         # swept test and stay on the scalar paths.
         self.lanes = self.make_lanes(physics, g)

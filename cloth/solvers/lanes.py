@@ -78,15 +78,16 @@ def lane_width(arch, real, n):
 
 class OnLanes:
     """What a solver with a lane form (Euler, XPBD) shares: its Lanes (None where they do not
-    apply: a GPU, box colliders, lanes=False, a grid too small), kept up to date with the
+    apply: a GPU, box colliders, self-collision, lanes=False, a grid too small), kept up to date with the
     cloth's topology."""
 
     @staticmethod
     def make_lanes(physics, g, xpbd=False):
         m = physics.model
         arch = ti.lang.impl.current_cfg().arch
-        width = (lane_width(arch, m.real, m.n) if m.grid_stencil and not physics.features.boxes
-                 and physics.allow_lanes else None)
+        f = physics.features
+        width = (lane_width(arch, m.real, m.n) if m.grid_stencil and not f.boxes
+                 and not f.self_collision and physics.allow_lanes else None)
         return Lanes(physics, m.grid_stencil, width, g, xpbd) if width else None
 
     def ready(self):

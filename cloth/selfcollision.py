@@ -1,0 +1,257 @@
+"""Self-collision: the cloth against itself (seed section 4: "between different parts of the
+cloth itself"), by constraint projection on positions (Mueller et al. 2007) between particles,
+as Ten Minute Physics' lecture 15 does it.
+
+Two particles that are not neighbours in the rest pose (rest distance over REST_FACTOR times
+the thickness T) may not come closer than min(T, their rest distance): each substep, after
+Provot's limit and the tethers and before the colliders, every particle moves out of its
+overlaps by its inverse-mass share, averaged over its contacts (Jacobi: per particle, so thread
+order does not matter), and its velocity takes the same correction over h (as Provot's).
+Split copies sit on their parent's rest position (rest distance 0), so they never repel it.
+
+Neighbour lists come from a spatial hash rebuilt when a particle has moved more than
+(r - T) / 2 since the last rebuild (and after a tear), so no pair that was beyond the search
+radius r = RADIUS T comes within T unlisted: cells of size 2 r (the 2 x 2 x 2 around a
+particle's nearest cell corner hold its sphere of radius r), a counting
+sort into one flat array (counts by atomics, the scan and the fill serial, so each cell lists
+its particles in index order), and each particle's list sorted by index. The lists, and so the
+motion, do not depend on the cell size (any cell at least 2 r). A particle with a neighbour
+listed moves at most SPEED T a substep (its speed limited), so it cannot pass through a layer
+between two substeps; the others keep their speed, so a blow-up far from any other layer is
+still reported, not hidden under the limit. A list holds MAX_NEIGHBOURS; past that the pairs
+are dropped and counted, and the simulation warns once.
+"""
+import numpy as np
+import taichi as ti
+
+MAX_NEIGHBOURS = 48
+RADIUS = 2.0            # the search radius over the thickness
+SPEED = 0.25            # speed limit: SPEED * thickness a substep
+REST_FACTOR = 1.5       # pairs this close (x thickness) in the rest pose never collide
+CELL_FACTOR = 1.0       # the hash's cell over the search diameter (any >= 1: the same answer)
+
+
+def search_radius(thickness):
+    return RADIUS * thickness
+
+
+@ti.data_oriented
+class SelfCollision:
+    def __init__(self, model, state, params, hand, g, thickness):
+        P = model.capacity
+        self.model, self.state, self.params, self.hand = model, state, params, hand
+        self.real = model.real
+        self.thickness = float(thickness)
+        self.radius = search_radius(self.thickness)
+        self.cell = 2.0 * self.radius * max(CELL_FACTOR, 1.0)    # a search diameter at least
+        self.table = 1 << int(np.ceil(np.log2(max(2 * P, 2))))
+        # rest positions: a split copy inherits its parent's (a kept per-particle field)
+        self.rest = state.keep_per_particle(g.vector(3, model.real, P))
+        self.cell_of = g.field(ti.i32, P)
+        self.count = g.field(ti.i32, self.table)
+        self.start = g.field(ti.i32, self.table + 1)
+        self.entries = g.field(ti.i32, P)
+        self.nbr = g.field(ti.i32, (P, MAX_NEIGHBOURS))
+        self.n_nbr = g.field(ti.i32, P)
+        self.dx = g.vector(3, model.real, P)
+        self.x_built = g.vector(3, model.real, P)  # positions at the last rebuild
+        self.moved = g.field(ti.i32, ())            # 1: a particle moved past the slack since
+        self.due = g.field(ti.i32, ())          # 1: rebuild at the next substep
+        self.builds = g.field(ti.i32, ())       # rebuilds so far (how often: the README)
+        self.build_n = g.field(ti.i32, ())      # particles to index this substep (0: none)
+        self.build_t = g.field(ti.i32, ())
+        self.dropped = g.field(ti.i32, ())      # pairs a full list could not hold, so far
+        self.gap = g.field(ti.f64, ())
+        self.warned = False
+
+    def reset(self, rest):
+        """The rest pose as built; lists rebuilt at the next substep."""
+        P = self.model.capacity
+        self.rest.from_numpy(np.pad(rest, ((0, P - len(rest)), (0, 0))).astype(self.model.np_real))
+        self.n_nbr.fill(0)
+        self.dropped[None] = 0
+        self.due[None] = 1
+        self.builds[None] = 0
+        self.warned = False
+
+    def rebuild_soon(self):
+        """A tear changed the particles: index them again at the next substep."""
+        self.due[None] = 1
+
+    def check_dropped(self):
+        """One line, once, when a list overflowed; None otherwise."""
+        d = self.dropped[None]
+        if d and not self.warned:
+            self.warned = True
+            return (f"self-collision: {d} neighbour pairs dropped (more than {MAX_NEIGHBOURS} "
+                    f"particles within {self.radius:.3g} m of one); lower self_thickness")
+        return None
+
+    # ---------------------------------------------------------------- the pass
+    @ti.func
+    def pass_(self):
+        """Rebuild the lists when due, then project the overlaps (module docstring)."""
+        self.measure_moves()
+        self.plan()
+        self.count_cells()
+        self.scan_cells()
+        self.fill_cells()
+        self.gather_neighbours()
+        self.project()
+        self.apply_and_limit()
+
+    @ti.func
+    def measure_moves(self):
+        """Has a particle moved past the slack since the last rebuild? (a plain store, rare:
+        a float atomic max over every particle cost more than the projection)"""
+        x = ti.static(self.state.x)
+        slack = 0.5 * (self.radius - self.thickness)
+        self.moved[None] = 0
+        ti.loop_config(serialize=self.model.loops.light)
+        for p in range(self.model.live_particles[None]):
+            if (x[p] - self.x_built[p]).norm_sqr() > slack * slack:
+                self.moved[None] = 1
+
+    @ti.func
+    def plan(self):
+        m = self.model
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            if self.due[None] or self.moved[None]:
+                self.build_n[None], self.build_t[None] = m.live_particles[None], self.table
+                self.due[None] = 0
+                self.builds[None] += 1
+            else:
+                self.build_n[None], self.build_t[None] = 0, 0
+
+    @ti.func
+    def cell_hash(self, c):
+        h = (c[0] * 92837111) ^ (c[1] * 689287499) ^ (c[2] * 283923481)
+        return h & (self.table - 1)
+
+    @ti.func
+    def cell_at(self, x):
+        return ti.floor(x / self.cell).cast(ti.i32)
+
+    @ti.func
+    def count_cells(self):
+        ti.loop_config(serialize=self.model.loops.light)
+        for c in range(self.build_t[None]):
+            self.count[c] = 0
+        ti.loop_config(serialize=self.model.loops.light)
+        for p in range(self.build_n[None]):
+            self.x_built[p] = self.state.x[p]
+            h = self.cell_hash(self.cell_at(self.state.x[p]))
+            self.cell_of[p] = h
+            ti.atomic_add(self.count[h], 1)
+
+    @ti.func
+    def scan_cells(self):
+        ti.loop_config(serialize=True)
+        for c in range(self.build_t[None]):
+            if c == 0:
+                self.start[0] = 0
+            self.start[c + 1] = self.start[c] + self.count[c]
+            self.count[c] = 0               # the fill's cursor now
+
+    @ti.func
+    def fill_cells(self):
+        ti.loop_config(serialize=True)      # in particle order: each cell sorted by index
+        for p in range(self.build_n[None]):
+            h = self.cell_of[p]
+            self.entries[self.start[h] + self.count[h]] = p
+            self.count[h] += 1
+
+    @ti.func
+    def gather_neighbours(self):
+        """Each particle's candidates within the search radius that are not rest neighbours,
+        in index order."""
+        x, rest = ti.static(self.state.x, self.rest)
+        r2 = self.radius * self.radius
+        near2 = (REST_FACTOR * self.thickness) ** 2
+        ti.loop_config(serialize=self.model.loops.heavy)
+        for p in range(self.build_n[None]):
+            xp, rp = x[p], rest[p]
+            # a cell is at least 2 r wide, so what lies within r of p lies in the 2 x 2 x 2
+            # cells around the corner of p's cell nearest to it
+            f = xp / self.cell
+            base = ti.floor(f - 0.5).cast(ti.i32)
+            hs = ti.Vector([0] * 8)
+            for d in ti.static(range(8)):
+                hs[d] = self.cell_hash(base + ti.Vector([d >> 2, (d >> 1) & 1, d & 1]))
+            k = 0
+            for d in ti.static(range(8)):
+                h = hs[d]
+                seen = False                # two of the 8 cells in one bucket: read it once
+                for e in ti.static(range(d)):
+                    if hs[e] == h:
+                        seen = True
+                if not seen:
+                    for i in range(self.start[h], self.start[h + 1]):
+                        q = self.entries[i]
+                        if q != p and (x[q] - xp).norm_sqr() < r2 and (rest[q] - rp).norm_sqr() > near2:
+                            if k < MAX_NEIGHBOURS:
+                                self.nbr[p, k] = q
+                                k += 1
+                            else:
+                                ti.atomic_add(self.dropped[None], 1)
+            for i in range(1, k):           # insertion sort: the list by index
+                q = self.nbr[p, i]
+                j = i - 1
+                while j >= 0 and self.nbr[p, j] > q:
+                    self.nbr[p, j + 1] = self.nbr[p, j]
+                    j -= 1
+                self.nbr[p, j + 1] = q
+            self.n_nbr[p] = k
+
+    @ti.func
+    def project(self):
+        """Each particle's move out of its overlaps: its inverse-mass share of each pair's
+        correction, averaged over its contacts (Jacobi)."""
+        m = self.model
+        x, rest = ti.static(self.state.x, self.rest)
+        T = self.thickness
+        ti.loop_config(serialize=m.loops.heavy)
+        for p in range(m.live_particles[None]):
+            acc = ti.Vector.zero(self.real, 3)
+            wp = self.hand.inv_mass(m.w, p)
+            hits = 0
+            if wp > 0:
+                for i in range(self.n_nbr[p]):
+                    q = self.nbr[p, i]
+                    d = x[p] - x[q]
+                    dist = d.norm()
+                    target = ti.min(T, (rest[p] - rest[q]).norm())
+                    wq = self.hand.inv_mass(m.w, q)
+                    if dist < target and dist > 1e-9 * T:
+                        acc += (target - dist) * wp / (wp + wq) * d / dist
+                        hits += 1
+            self.dx[p] = acc / ti.max(hits, 1)
+
+    @ti.func
+    def apply_and_limit(self):
+        m, st = self.model, self.state
+        h = self.params.dt[None]
+        vmax = SPEED * self.thickness / h
+        ti.loop_config(serialize=m.loops.light)
+        for p in range(m.live_particles[None]):
+            if self.hand.moves_freely(m.w, p):
+                st.x[p] += self.dx[p]
+                v = st.v[p] + self.dx[p] / h
+                s = v.norm()
+                if s > vmax and self.n_nbr[p] > 0:
+                    v *= vmax / s
+                st.v[p] = v
+
+    # ---------------------------------------------------------------- stats
+    @ti.kernel
+    def smallest_gap(self) -> ti.f64:
+        """The smallest distance between two particles that are not rest neighbours, over the
+        lists (pairs within the search radius at the last rebuild); the radius if none."""
+        m = self.model
+        x = ti.static(self.state.x)
+        self.gap[None] = self.radius
+        for p in range(m.live_particles[None]):
+            for i in range(self.n_nbr[p]):
+                ti.atomic_min(self.gap[None], ti.f64((x[p] - x[self.nbr[p, i]]).norm()))
+        return self.gap[None]

@@ -1,0 +1,128 @@
+"""Self-collision (cloth/selfcollision.py, `--set self_collision=1`): the fold scene's layers
+stay apart, a flap ripped from the flap scene lands on the sheet instead of passing through it,
+runs are bit-identical, and the answer does not depend on the hash's cell size."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+import scenes
+from cloth import Cloth, selfcollision
+from cloth.script import DragScript
+from helpers import mesh_problems
+
+
+def run(sc, frames, cloth=None):
+    c = cloth or Cloth(sc)
+    script = DragScript(c, sc.drags)
+    for _ in range(frames):
+        script.before_frame()
+        c.step()
+    return c
+
+
+def closest_non_neighbours(c):
+    """The smallest distance between two live particles more than REST_FACTOR x the thickness
+    apart in the rest pose (brute force, float64), and the rest positions used."""
+    x = c.positions().astype(np.float64)
+    rest = c.physics.selfc.rest.to_numpy()[: len(x)].astype(np.float64)
+    d = np.linalg.norm(x[:, None] - x[None], axis=2)
+    r = np.linalg.norm(rest[:, None] - rest[None], axis=2)
+    T = c.params.self_gap_target
+    far = r > selfcollision.REST_FACTOR * T
+    return d[far].min(), T
+
+
+@pytest.fixture(scope="module")
+def folded():
+    sc = scenes.load("fold")
+    return sc, run(sc, 100)
+
+
+def test_the_folded_sheet_settles_with_its_layers_apart(folded):
+    sc, c = folded
+    gap, T = closest_non_neighbours(c)
+    assert gap >= 0.5 * T                       # the issue's bound: half the thickness
+    st = c.stats()
+    assert st["finite"] and st["penetration"] <= 1e-6
+    assert st["kinetic_energy"] < 1e-3           # settled
+    assert st["self_gap"] == pytest.approx(gap, rel=1e-4)     # the stats row's figure
+    # it did fold: a particle lies above another that is far from it in the rest pose
+    x = c.positions()
+    assert x[:, 1].max() > 2.0 * T
+
+
+def test_without_self_collision_the_layers_pass_through_each_other():
+    sc = dataclasses.replace(scenes.load("fold"), self_collision=0).validate()
+    c = run(sc, 100)
+    assert c.physics.selfc is None and not c.features.self_collision
+    assert "self_gap" not in c.stats()
+    x = c.positions().astype(np.float64)
+    rest = c.top.rest
+    d = np.linalg.norm(x[:, None] - x[None], axis=2)
+    far = np.linalg.norm(rest[:, None] - rest[None], axis=2) > selfcollision.REST_FACTOR * sc.spacing
+    assert d[far].min() < 0.5 * sc.spacing
+
+
+def test_the_lists_hold_every_pair_within_the_search_radius(folded):
+    # the hash finds what a brute-force search of the last rebuild's positions finds
+    sc, c = folded
+    s = c.physics.selfc
+    live = c.live_particles[None]
+    xb = s.x_built.to_numpy()[:live].astype(np.float64)
+    rest = s.rest.to_numpy()[:live].astype(np.float64)
+    d = np.linalg.norm(xb[:, None] - xb[None], axis=2)
+    r = np.linalg.norm(rest[:, None] - rest[None], axis=2)
+    want = (d < s.radius) & (r > selfcollision.REST_FACTOR * s.thickness)
+    np.fill_diagonal(want, False)
+    nbr, count = s.nbr.to_numpy(), s.n_nbr.to_numpy()
+    assert s.dropped[None] == 0 and want.sum() > 100        # the folded layers meet
+    for p in range(live):
+        assert nbr[p, :count[p]].tolist() == np.flatnonzero(want[p]).tolist(), p
+
+
+def test_a_rerun_is_bit_identical(folded):
+    sc, c = folded
+    first = c.positions().copy()
+    c.reset()
+    run(sc, 100, cloth=c)
+    assert np.array_equal(c.positions(), first)
+
+
+def test_the_answer_does_not_depend_on_the_hash_cell(folded, monkeypatch):
+    # the lists hold every pair within the search radius, sorted by index, whatever the cell
+    sc, c = folded
+    monkeypatch.setattr(selfcollision, "CELL_FACTOR", 1.7)
+    coarse = run(sc, 100)
+    assert coarse.physics.selfc.cell == pytest.approx(1.7 * 2 * coarse.physics.selfc.radius)
+    assert np.array_equal(coarse.positions(), c.positions())
+
+
+def flap_ids(c):
+    """The particles the flap scene's hand holds (its grab point and those near it)."""
+    d = c.params.drags[0]
+    p = c.particle_at(*d.grab)
+    rest = c.top.rest
+    return np.flatnonzero(np.linalg.norm(rest - rest[p], axis=1) <= d.radius)
+
+
+@pytest.mark.parametrize("on", [1, 0])
+def test_a_ripped_flap_lands_on_the_sheet_not_through_it(on):
+    sc = dataclasses.replace(scenes.load("flap"), self_collision=on).validate()
+    c = run(sc, 150)
+    assert c.tearing.breaks > 20                  # the hand ripped a flap out
+    assert not mesh_problems(c)
+    assert np.isfinite(c.positions()).all()
+    y = np.median(c.positions()[flap_ids(c), 1])
+    T = sc.self_gap_target
+    if on:
+        assert y > 0.5 * T, f"the flap lies at {y:.4f} m: in the sheet, not on it"
+        gap, _ = closest_non_neighbours(c)
+        assert gap >= 0.5 * T
+    else:
+        assert y < 0.5 * T                       # without: it falls through to the ground
+
+
+def test_scenes_that_do_not_declare_it_compile_none_of_it():
+    c = Cloth(dataclasses.replace(scenes.load("tear"), n=8).validate())
+    assert not c.features.self_collision and c.physics.selfc is None
