@@ -23,7 +23,8 @@ from .physics import (drag_force, ground_contact, project_box, sphere_contact, s
                       push_only, spring_stiffness, strain_correction, tether_bound, wind_force)
 
 SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
-SUBSTEP = ("integrate", "limit_strain", "correct_velocities", "collide", "find_tears")
+SUBSTEP = ("integrate", "limit_strain", "correct_velocities", "tethers", "self_collide", "collide",
+           "find_tears")
 
 
 @ti.data_oriented

@@ -3,7 +3,7 @@ cloth itself"), by constraint projection on positions (Mueller et al. 2007) betw
 as Ten Minute Physics' lecture 15 does it.
 
 Two particles that are not neighbours in the rest pose (rest distance over REST_FACTOR times
-the thickness T) may not come closer than min(T, their rest distance): each substep, after
+the thickness T) may not come closer than T: each substep, after
 Provot's limit and the tethers and before the colliders, every particle moves out of its
 overlaps by its inverse-mass share, averaged over its contacts (Jacobi: per particle, so thread
 order does not matter), and its velocity takes the same correction over h (as Provot's).
@@ -16,10 +16,11 @@ particle's nearest cell corner hold its sphere of radius r), a counting
 sort into one flat array (counts by atomics, the scan and the fill serial, so each cell lists
 its particles in index order), and each particle's list sorted by index. The lists, and so the
 motion, do not depend on the cell size (any cell at least 2 r). A particle with a neighbour
-listed moves at most SPEED T a substep (its speed limited), so it cannot pass through a layer
-between two substeps; the others keep their speed, so a blow-up far from any other layer is
-still reported, not hidden under the limit. A list holds MAX_NEIGHBOURS; past that the pairs
-are dropped and counted, and the simulation warns once.
+listed leaves each substep at most SPEED T / h fast (its velocity limited after the
+projection), so it does not pass through a layer between two substeps; the others keep their
+speed, so a blow-up far from any other layer is still reported, not hidden under the limit. A
+list holds the MAX_NEIGHBOURS nearest (ties by index: the same whatever the cells); the pairs
+left out are counted, and the simulation warns once.
 """
 import numpy as np
 import taichi as ti
@@ -53,6 +54,7 @@ class SelfCollision:
         self.entries = g.field(ti.i32, P)
         self.nbr = g.field(ti.i32, (P, MAX_NEIGHBOURS))
         self.n_nbr = g.field(ti.i32, P)
+        self.nbr_d2 = g.field(model.real, (P, MAX_NEIGHBOURS))     # (while a list is built)
         self.dx = g.vector(3, model.real, P)
         self.x_built = g.vector(3, model.real, P)  # positions at the last rebuild
         self.moved = g.field(ti.i32, ())            # 1: a particle moved past the slack since
@@ -126,8 +128,9 @@ class SelfCollision:
 
     @ti.func
     def cell_hash(self, c):
-        h = (c[0] * 92837111) ^ (c[1] * 689287499) ^ (c[2] * 283923481)
-        return h & (self.table - 1)
+        u = c.cast(ti.u32)              # unsigned: the products wrap by definition
+        h = (u[0] * ti.u32(92837111)) ^ (u[1] * ti.u32(689287499)) ^ (u[2] * ti.u32(283923481))
+        return ti.cast(h & ti.u32(self.table - 1), ti.i32)
 
     @ti.func
     def cell_at(self, x):
@@ -189,12 +192,22 @@ class SelfCollision:
                 if not seen:
                     for i in range(self.start[h], self.start[h + 1]):
                         q = self.entries[i]
-                        if q != p and (x[q] - xp).norm_sqr() < r2 and (rest[q] - rp).norm_sqr() > near2:
+                        d2 = (x[q] - xp).norm_sqr()
+                        if q != p and d2 < r2 and (rest[q] - rp).norm_sqr() > near2:
                             if k < MAX_NEIGHBOURS:
-                                self.nbr[p, k] = q
+                                self.nbr[p, k], self.nbr_d2[p, k] = q, d2
                                 k += 1
                             else:
+                                # full: keep the nearest (ties by index), whatever the order
+                                # the cells were read in; the one left out is counted
                                 ti.atomic_add(self.dropped[None], 1)
+                                far = 0
+                                for j in range(1, k):
+                                    if self.farther(p, j, far):
+                                        far = j
+                                if d2 < self.nbr_d2[p, far] or (d2 == self.nbr_d2[p, far]
+                                                                and q < self.nbr[p, far]):
+                                    self.nbr[p, far], self.nbr_d2[p, far] = q, d2
             for i in range(1, k):           # insertion sort: the list by index
                 q = self.nbr[p, i]
                 j = i - 1
@@ -205,11 +218,17 @@ class SelfCollision:
             self.n_nbr[p] = k
 
     @ti.func
+    def farther(self, p, i, j):
+        """Is list entry i of p farther than entry j (ties: the larger index)?"""
+        a, b = self.nbr_d2[p, i], self.nbr_d2[p, j]
+        return a > b or (a == b and self.nbr[p, i] > self.nbr[p, j])
+
+    @ti.func
     def project(self):
         """Each particle's move out of its overlaps: its inverse-mass share of each pair's
         correction, averaged over its contacts (Jacobi)."""
         m = self.model
-        x, rest = ti.static(self.state.x, self.rest)
+        x = ti.static(self.state.x)
         T = self.thickness
         ti.loop_config(serialize=m.loops.heavy)
         for p in range(m.live_particles[None]):
@@ -221,10 +240,9 @@ class SelfCollision:
                     q = self.nbr[p, i]
                     d = x[p] - x[q]
                     dist = d.norm()
-                    target = ti.min(T, (rest[p] - rest[q]).norm())
                     wq = self.hand.inv_mass(m.w, q)
-                    if dist < target and dist > 1e-9 * T:
-                        acc += (target - dist) * wp / (wp + wq) * d / dist
+                    if dist < T and dist > 1e-9 * T:
+                        acc += (T - dist) * wp / (wp + wq) * d / dist
                         hits += 1
             self.dx[p] = acc / ti.max(hits, 1)
 

@@ -47,9 +47,14 @@ def test_the_folded_sheet_settles_with_its_layers_apart(folded):
     assert st["finite"] and st["penetration"] <= 1e-6
     assert st["kinetic_energy"] < 1e-3           # settled
     assert st["self_gap"] == pytest.approx(gap, rel=1e-4)     # the stats row's figure
-    # it did fold: a particle lies above another that is far from it in the rest pose
-    x = c.positions()
-    assert x[:, 1].max() > 2.0 * T
+    # it did fold: some particle lies over another (within T across, at least T/2 above) that
+    # is more than 3 T from it in the rest pose: two layers, not one crumpled sheet
+    x = c.positions().astype(np.float64)
+    rest = c.top.rest
+    across = np.linalg.norm((x[:, None] - x[None])[..., [0, 2]], axis=2)
+    above = x[:, None, 1] - x[None, :, 1]
+    far = np.linalg.norm(rest[:, None] - rest[None], axis=2) > 3 * T
+    assert ((across < T) & (above > 0.5 * T) & far).sum() > 50
 
 
 def test_without_self_collision_the_layers_pass_through_each_other():
@@ -126,3 +131,18 @@ def test_a_ripped_flap_lands_on_the_sheet_not_through_it(on):
 def test_scenes_that_do_not_declare_it_compile_none_of_it():
     c = Cloth(dataclasses.replace(scenes.load("tear"), n=8).validate())
     assert not c.features.self_collision and c.physics.selfc is None
+
+
+def test_a_full_list_keeps_the_nearest_whatever_the_cells_and_says_so_once(monkeypatch, capsys):
+    # lists of 6: the fold overflows them; the nearest are kept (ties by index), so the motion
+    # still does not depend on the cell size, and the run warns once
+    monkeypatch.setattr(selfcollision, "MAX_NEIGHBOURS", 6)
+    sc = scenes.load("fold")
+    a = run(sc, 60)
+    monkeypatch.setattr(selfcollision, "CELL_FACTOR", 1.7)
+    b = run(sc, 60)
+    assert a.physics.selfc.dropped[None] > 0
+    assert a.physics.selfc.dropped[None] == b.physics.selfc.dropped[None]
+    assert np.array_equal(a.positions(), b.positions())
+    said = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("self-collision:")]
+    assert len(said) == 2                       # once for each cloth
