@@ -32,10 +32,6 @@ REST_FACTOR = 1.5       # pairs this close (x thickness) in the rest pose never 
 CELL_FACTOR = 1.0       # the hash's cell over the search diameter (any >= 1: the same answer)
 
 
-def search_radius(thickness):
-    return RADIUS * thickness
-
-
 @ti.data_oriented
 class SelfCollision:
     def __init__(self, model, state, params, hand, g, thickness):
@@ -43,7 +39,7 @@ class SelfCollision:
         self.model, self.state, self.params, self.hand = model, state, params, hand
         self.real = model.real
         self.thickness = float(thickness)
-        self.radius = search_radius(self.thickness)
+        self.radius = RADIUS * self.thickness
         self.cell = 2.0 * self.radius * max(CELL_FACTOR, 1.0)    # a search diameter at least
         self.table = 1 << int(np.ceil(np.log2(max(2 * P, 2))))
         # rest positions: a split copy inherits its parent's (a kept per-particle field)
@@ -61,15 +57,14 @@ class SelfCollision:
         self.due = g.field(ti.i32, ())          # 1: rebuild at the next substep
         self.builds = g.field(ti.i32, ())       # rebuilds so far (how often: the README)
         self.build_n = g.field(ti.i32, ())      # particles to index this substep (0: none)
-        self.build_t = g.field(ti.i32, ())
         self.dropped = g.field(ti.i32, ())      # pairs a full list could not hold, so far
         self.gap = g.field(ti.f64, ())
         self.warned = False
 
     def reset(self, rest):
-        """The rest pose as built; lists rebuilt at the next substep."""
-        P = self.model.capacity
-        self.rest.from_numpy(np.pad(rest, ((0, P - len(rest)), (0, 0))).astype(self.model.np_real))
+        """The rest pose as built (every slot: Cloth.reset's padded copy); lists rebuilt at the
+        next substep."""
+        self.rest.from_numpy(rest)
         self.n_nbr.fill(0)
         self.dropped[None] = 0
         self.due[None] = 1
@@ -120,11 +115,16 @@ class SelfCollision:
         ti.loop_config(serialize=True)
         for _ in range(1):
             if self.due[None] or self.moved[None]:
-                self.build_n[None], self.build_t[None] = m.live_particles[None], self.table
+                self.build_n[None] = m.live_particles[None]
                 self.due[None] = 0
                 self.builds[None] += 1
             else:
-                self.build_n[None], self.build_t[None] = 0, 0
+                self.build_n[None] = 0
+
+    @ti.func
+    def build_cells(self):
+        """The table's cells to rebuild this substep: all of them, or none."""
+        return ti.select(self.build_n[None] > 0, self.table, 0)
 
     @ti.func
     def cell_hash(self, c):
@@ -139,7 +139,7 @@ class SelfCollision:
     @ti.func
     def count_cells(self):
         ti.loop_config(serialize=self.model.loops.light)
-        for c in range(self.build_t[None]):
+        for c in range(self.build_cells()):
             self.count[c] = 0
         ti.loop_config(serialize=self.model.loops.light)
         for p in range(self.build_n[None]):
@@ -151,7 +151,7 @@ class SelfCollision:
     @ti.func
     def scan_cells(self):
         ti.loop_config(serialize=True)
-        for c in range(self.build_t[None]):
+        for c in range(self.build_cells()):
             if c == 0:
                 self.start[0] = 0
             self.start[c + 1] = self.start[c] + self.count[c]
@@ -194,34 +194,39 @@ class SelfCollision:
                         q = self.entries[i]
                         d2 = (x[q] - xp).norm_sqr()
                         if q != p and d2 < r2 and (rest[q] - rp).norm_sqr() > near2:
-                            if k < MAX_NEIGHBOURS:
-                                self.nbr[p, k], self.nbr_d2[p, k] = q, d2
-                                k += 1
-                            else:
-                                # full: keep the nearest (ties by index), whatever the order
-                                # the cells were read in; the one left out is counted
-                                ti.atomic_add(self.dropped[None], 1)
-                                far = 0
-                                for j in range(1, k):
-                                    if self.farther(p, j, far):
-                                        far = j
-                                if d2 < self.nbr_d2[p, far] or (d2 == self.nbr_d2[p, far]
-                                                                and q < self.nbr[p, far]):
-                                    self.nbr[p, far], self.nbr_d2[p, far] = q, d2
-            for i in range(1, k):           # insertion sort: the list by index
-                q = self.nbr[p, i]
-                j = i - 1
-                while j >= 0 and self.nbr[p, j] > q:
-                    self.nbr[p, j + 1] = self.nbr[p, j]
-                    j -= 1
-                self.nbr[p, j + 1] = q
+                            k = self.offer(p, k, q, d2)
+            self.sort_list(p, k)
             self.n_nbr[p] = k
 
     @ti.func
-    def farther(self, p, i, j):
-        """Is list entry i of p farther than entry j (ties: the larger index)?"""
-        a, b = self.nbr_d2[p, i], self.nbr_d2[p, j]
-        return a > b or (a == b and self.nbr[p, i] > self.nbr[p, j])
+    def offer(self, p, k, q, d2):
+        """q, d2 (squared distance) onto p's list of k: appended while there is room, else in
+        place of the farthest if nearer (ties by index) and counted as left out; so a full list
+        holds the nearest whatever order the cells were read in. Returns the new length."""
+        r = k
+        if r < MAX_NEIGHBOURS:
+            self.nbr[p, r], self.nbr_d2[p, r] = q, d2
+            r += 1
+        else:
+            ti.atomic_add(self.dropped[None], 1)
+            far = 0
+            for j in range(1, r):
+                if nearer(self.nbr_d2[p, far], self.nbr[p, far], self.nbr_d2[p, j], self.nbr[p, j]):
+                    far = j
+            if nearer(d2, q, self.nbr_d2[p, far], self.nbr[p, far]):
+                self.nbr[p, far], self.nbr_d2[p, far] = q, d2
+        return r
+
+    @ti.func
+    def sort_list(self, p, k):
+        """Insertion sort of p's list by index."""
+        for i in range(1, k):
+            q = self.nbr[p, i]
+            j = i - 1
+            while j >= 0 and self.nbr[p, j] > q:
+                self.nbr[p, j + 1] = self.nbr[p, j]
+                j -= 1
+            self.nbr[p, j + 1] = q
 
     @ti.func
     def project(self):
@@ -273,3 +278,9 @@ class SelfCollision:
             for i in range(self.n_nbr[p]):
                 ti.atomic_min(self.gap[None], ti.f64((x[p] - x[self.nbr[p, i]]).norm()))
         return self.gap[None]
+
+
+@ti.func
+def nearer(d2a, qa, d2b, qb):
+    """Is (d2a, qa) nearer than (d2b, qb): the smaller squared distance, ties the smaller index."""
+    return d2a < d2b or (d2a == d2b and qa < qb)

@@ -126,13 +126,14 @@ class Cloth:
         """Back to the scene's start: rest positions, no tear, nothing held, scene values."""
         self.model.reset()
         x = self.top.rest
-        self.state.x.from_numpy(np.pad(x, ((0, self.model.capacity - len(x)), (0, 0))).astype(self.model.np_real))
+        rest = np.pad(x, ((0, self.model.capacity - len(x)), (0, 0))).astype(self.model.np_real)
+        self.state.x.from_numpy(rest)
         self.state.v.fill(0)
         self.hand.release()
         if self.physics.tethers is not None:
             self.physics.reset_tethers()
         if self.physics.selfc is not None:
-            self.physics.selfc.reset(self.top.rest)
+            self.physics.selfc.reset(rest)
         self.live.scene = None
         self.set_params(self.scene)
         self.frame, self.time = 0, 0.0

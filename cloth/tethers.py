@@ -39,7 +39,7 @@ class Tethers:
         # edge, a block is a piece of one column), BLOCK to a block, each block's boxes'
         # union; a cut tests the blocks' boxes first (testing every tether's box cost 1.4 ms
         # a split at 128 x 128, a third of a tear event's time)
-        order = np.lexsort((np.arange(P), self.anchor0))
+        order = np.argsort(self.anchor0, kind="stable")
         self.order = order[self.anchor0[order] >= 0]
         starts = np.arange(0, len(self.order), BLOCK)
         self.block_lo, self.block_hi = np.zeros((0, 3)), np.zeros((0, 3))

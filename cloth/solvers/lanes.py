@@ -1196,11 +1196,7 @@ class Lanes:
         # the tethers it cut (grid particles: copies have none), in the same launch
         cut = np.asarray(change.tethers_cut if self.tethered and change.tethers_cut else [-1],
                          np.int32)
-        if not change.springs:
-            if cut[0] >= 0:
-                one = np.zeros(1, np.int32)
-                self._sync(one, one, np.zeros(1, self.model.np_real), 0, one - 1,
-                           self.ex_synced, self.ex_synced, cut)
+        if not change.springs and cut[0] < 0:
             return
         md = self.model
         S0 = md.spring_count
