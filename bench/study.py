@@ -219,6 +219,9 @@ def limits(quick, log):
                   ("flag", "symplectic_euler")]
     for name, integ in cases:
         sc = scenes.load(name)
+        if name == "tear":                  # the grid this table was measured on
+            from scenes.tear import SMALL
+            sc = sc.with_overrides(SMALL)
         s0 = dataclasses.replace(sc, integrator=integ, strain_limit=0.0)
         pred = stability.max_stable_dt(grid.grid(s0), s0)
         meas = stability.measured_limit(sc, integ, t_end=0.2)

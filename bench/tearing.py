@@ -51,7 +51,7 @@ def main(frames=40, rounds=3):
     rows = rows[3:]                    # the first frames compile the kernels
     quiet = statistics.median(ms for ms, k, _ in rows if k == 0)
     worst = sorted(rows, reverse=True)[:3]
-    print(f"tear scene 32x32, {sc.substeps} substeps: frames without a break {quiet:.2f} ms "
+    print(f"tear scene {sc.n}x{sc.n}, {sc.substeps} substeps: frames without a break {quiet:.2f} ms "
           f"(median); slowest frames: " + ", ".join(f"frame {f}: {ms:.1f} ms with {k} breaks"
                                                    for ms, k, f in worst))
     print(f"most breaks in one frame: {max(k for _, k, _ in rows)} (cap {sc.tear_max_per_step} "

@@ -31,6 +31,14 @@ def small(scene, **overrides):
     return dataclasses.replace(scene, **overrides).validate()
 
 
+def small_tear():
+    """The tear scene on the 32 x 32 grid and 40 substeps it had before it grew (scenes/tear.py
+    SMALL): the tests' tearing sheet, at the step their recorded figures were measured at."""
+    import scenes
+    from scenes.tear import SMALL
+    return scenes.load("tear").with_overrides(SMALL)
+
+
 def energy_of_spring(c, k, m):
     x, v = c.positions().astype(np.float64), c.velocities().astype(np.float64)
     ext = np.linalg.norm(x[1] - x[0]) - 1.0

@@ -6,6 +6,7 @@ import numpy as np
 
 import scenes
 from tests.test_app import display, drag_down, launch, lines, pytestmark, release_and_quit  # noqa: F401
+from helpers import small_tear
 from ui import camera as cam_mod
 from ui import render
 from ui.compare import Copies, widen
@@ -24,7 +25,7 @@ def test_a_drag_on_one_copy_in_the_window_drives_both(display, tmp_path):
                          "--compare", "ks=30", "--compare", "ks=30", rows=20)
     try:
         # where the app draws copy 2's bottom middle (the same placement and camera)
-        sc = scenes.load("tear").with_overrides(["n=16"])
+        sc = small_tear().with_overrides(["n=16"])
         cp = Copies(sc, [["ks=30"], ["ks=30"]])
         cam = render.make_camera(sc)
         widen(cam, sc, cp, W / H)

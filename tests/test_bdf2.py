@@ -11,7 +11,7 @@ import scenes
 from bench import study
 from cloth import Cloth, solvers
 from cloth.script import DragScript
-from helpers import energy_of_spring, mesh_problems, small, spring
+from helpers import energy_of_spring, mesh_problems, small, spring, small_tear
 
 K, M = 100.0, 1.0
 W = math.sqrt(K / M)
@@ -91,7 +91,7 @@ def test_bdf2_at_one_step_a_frame_keeps_more_of_the_swing_than_backward_euler():
 
 
 def test_a_split_particle_inherits_its_parents_history():
-    sc = small(scenes.load("tear"), n=16, integrator="bdf2")
+    sc = small(small_tear(), n=16, integrator="bdf2")
     c = Cloth(sc)
     xp, vp = c.solver.x_prev, c.solver.v_prev
     checked = []

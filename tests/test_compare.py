@@ -11,11 +11,12 @@ import pytest
 
 import scenes
 from cloth import SceneError
+from helpers import small_tear
 from ui.compare import CompareFrame, Copies, CopiesDriver, parse
 
 
 def tear():
-    return dataclasses.replace(scenes.load("tear"), n=10).validate()
+    return dataclasses.replace(small_tear(), n=10).validate()
 
 
 def test_identical_settings_give_identical_cloths():

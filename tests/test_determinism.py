@@ -13,13 +13,13 @@ import scenes
 from cloth import Cloth, model, solvers
 from cloth.script import DragScript
 from conftest import ROOT
-from helpers import small
+from helpers import small, small_tear
 
 
 def rip(**kw):
     """The tear scene at 16 x 16 through its scripted rip (90 frames): (positions,
     triangles, breaks)."""
-    sc = small(scenes.load("tear"), n=16, **kw)
+    sc = small(small_tear(), n=16, **kw)
     c = Cloth(sc)
     script = DragScript(c, sc.drags)
     for _ in range(90):
@@ -61,7 +61,7 @@ def all_parallel(monkeypatch):
 
 def test_parallel_loops_repeat_a_torn_run_bit_for_bit(all_parallel):
     # two threads share every loop: the answer must not depend on which thread did what
-    c = Cloth(small(scenes.load("tear"), n=16))
+    c = Cloth(small(small_tear(), n=16))
     assert not (c.model.loops.heavy or c.model.loops.light or c.model.loops.colours)
     a, b = rip(), rip()
     assert a[2] > 10

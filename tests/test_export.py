@@ -7,7 +7,7 @@ from pxr import Usd, UsdGeom
 
 import scenes
 from cloth import Cloth
-from helpers import mesh_problems, small
+from helpers import mesh_problems, small, small_tear
 from ui.export import MeshExporter
 
 FRAMES = 4          # frame 0 whole, then a slit and three frames of it opening
@@ -53,7 +53,7 @@ def rest_edges(faces, st, n):
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     folder = tmp_path_factory.mktemp("tear_mesh")
-    sc = small(scenes.load("tear"), n=12, ground=None, drags=())
+    sc = small(small_tear(), n=12, ground=None, drags=())
     c = Cloth(sc)
     whole = c.live_particles[None]
     with MeshExporter(str(folder), sc.fps) as ex:

@@ -10,6 +10,7 @@ import scenes
 from bench import plot as wp
 from cloth import Cloth, solvers
 from tests.helpers import small
+from helpers import small_tear
 from ui import figures
 from ui.stats import open_stats
 
@@ -98,7 +99,7 @@ def test_a_stats_file_without_its_keys_is_refused(tmp_path):
 
 
 def test_strain_histogram_counts_every_in_plane_spring():
-    c = Cloth(small(scenes.load("tear"), n=8, substeps=8, dt=1 / 480))
+    c = Cloth(small(small_tear(), n=8, substeps=8, dt=1 / 480))
     c.step()
     fig = figures.strain_histogram(c)
     ax = fig.axes[0]

@@ -6,7 +6,7 @@ import pytest
 import scenes
 from cloth import Cloth
 from cloth.script import DragScript
-from helpers import small
+from helpers import small, small_tear
 
 
 def test_drape_never_puts_a_particle_inside_the_ball():
@@ -112,7 +112,7 @@ def test_cloths_free_their_fields_so_a_process_can_make_many():
 
     import taichi as ti
     prog = ti.lang.impl.get_runtime().prog
-    sc = small(scenes.load("tear"), n=8)
+    sc = small(small_tear(), n=8)
     counts = []
     for _ in range(4):
         c = Cloth(sc)

@@ -12,7 +12,7 @@ import scenes
 from cloth import Cloth, Sphere, stability
 from cloth import model
 from cloth.script import DragScript
-from helpers import mesh_problems, small
+from helpers import mesh_problems, small, small_tear
 
 
 def both(sc, real=ti.f64):
@@ -116,7 +116,7 @@ def test_a_grid_without_spring_lists_reports_the_same_stats():
 def pulled(tear_strain, ground=0.0, integrator="symplectic_euler", xpbd_iters=1):
     """The tear scene at 32 x 32 in float64 with its scripted pull: the lanes (the default)
     and the step-by-step path (lanes=False), frame by frame."""
-    sc = dataclasses.replace(scenes.load("tear"), tear_strain=tear_strain, ground=ground,
+    sc = dataclasses.replace(small_tear(), tear_strain=tear_strain, ground=ground,
                              integrator=integrator, xpbd_iters=xpbd_iters).validate()
     a, b = Cloth(sc, real=ti.f64), Cloth(sc, real=ti.f64, lanes=False)
     assert a.path().startswith("lanes") and b.path() == "step by step"
@@ -164,7 +164,7 @@ def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path(integrator):
     # much less: here (symplectic Euler) 31 springs against 39, 79 %; at 128^2 in float32 97 %,
     # and 86 % and 101 % under XPBD at 40 and 20 substeps (README, Speed); so at least three
     # quarters; the mesh whole, nothing jitters
-    sc, a, b, da, db = pulled(scenes.load("tear").tear_strain, integrator=integrator)
+    sc, a, b, da, db = pulled(small_tear().tear_strain, integrator=integrator)
     for _ in range(110):
         for c, d in ((a, da), (b, db)):
             d.before_frame()
@@ -181,7 +181,7 @@ def test_after_a_tear_the_lanes_refresh_what_a_whole_gather_would(integrator, n)
     # instead of gathering the whole grid again: at every event of a rip the lanes' buffers
     # after the refresh must be those a whole gather gives, ghost rows included (36: rows
     # that do not fill the last lanes)
-    sc, _ = stability.fit_substeps(scenes.load("tear").with_overrides(
+    sc, _ = stability.fit_substeps(small_tear().with_overrides(
         [f"n={n}", f"integrator={integrator}"]), ["n"])
     c = Cloth(sc)
     lanes = c.solver.lanes

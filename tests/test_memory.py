@@ -5,7 +5,7 @@ import pytest
 
 import scenes
 from cloth import Cloth
-from helpers import small
+from helpers import small, small_tear
 from ui import ggui_fix, render
 
 
@@ -27,7 +27,7 @@ def test_the_patched_shader_is_the_stock_one_without_its_branch():
 
 
 def test_ggui_frames_do_not_grow_resident_memory():
-    c = Cloth(small(scenes.load("tear"), n=16))
+    c = Cloth(small(small_tear(), n=16))
     fr = render.Frame(c)
     try:
         r = render.GGUIRenderer(fr, 160, 120)

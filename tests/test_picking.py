@@ -3,7 +3,7 @@ import numpy as np
 
 import scenes
 from cloth import Cloth
-from helpers import small
+from helpers import small, small_tear
 from ui import camera as cam_mod
 from ui import render
 
@@ -15,7 +15,7 @@ def project(scene, point, aspect):
 
 
 def test_cursor_ray_passes_through_the_projected_point():
-    sc = scenes.load("tear")
+    sc = small_tear()
     cam = render.make_camera(sc)
     target = np.array([0.2, 1.1, 0.0])
     u, v = project(sc, target, 4 / 3)
@@ -25,7 +25,7 @@ def test_cursor_ray_passes_through_the_projected_point():
 
 
 def test_pick_returns_the_particle_under_the_cursor_and_none_on_a_miss():
-    sc = small(scenes.load("tear"), n=16)
+    sc = small(small_tear(), n=16)
     c = Cloth(sc)
     cam = render.make_camera(sc)
     for uv in [(0.5, 0.5), (0.25, 0.8), (0.9, 0.3)]:

@@ -9,6 +9,7 @@ import pytest
 
 import scenes
 from cloth import Cloth
+from helpers import small_tear
 from ui import record, render
 from ui.overlay import Overlay
 from ui.plots import CURVES, FRAME, PANEL_BG, LivePlots
@@ -17,7 +18,7 @@ W, H = 320, 240
 
 
 def tear():
-    return dataclasses.replace(scenes.load("tear"), n=10).validate()
+    return dataclasses.replace(small_tear(), n=10).validate()
 
 
 def run(tmp_path, name, plots):

@@ -9,7 +9,7 @@ import pytest
 import scenes
 from cloth import Cloth, selfcollision
 from cloth.script import DragScript
-from helpers import mesh_problems
+from helpers import mesh_problems, small_tear
 
 
 def run(sc, frames, cloth=None):
@@ -129,7 +129,7 @@ def test_a_ripped_flap_lands_on_the_sheet_not_through_it(on):
 
 
 def test_scenes_that_do_not_declare_it_compile_none_of_it():
-    c = Cloth(dataclasses.replace(scenes.load("tear"), n=8).validate())
+    c = Cloth(dataclasses.replace(small_tear(), n=8).validate())
     assert not c.features.self_collision and c.physics.selfc is None
 
 

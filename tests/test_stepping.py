@@ -10,11 +10,12 @@ import scenes
 from cloth import Cloth, stability
 from cloth.sim import Unstable
 from cloth.script import DragScript
+from helpers import small_tear
 from ui.stepping import advance_substeps, step_line, step_report
 
 
 def tear(**kw):
-    return dataclasses.replace(scenes.load("tear"), n=10, substeps=10, dt=1 / 600, **kw).validate()
+    return dataclasses.replace(small_tear(), n=10, substeps=10, dt=1 / 600, **kw).validate()
 
 
 def test_ten_substeps_are_one_frame_of_ten():
@@ -37,7 +38,7 @@ def test_ten_substeps_are_one_frame_of_ten():
 def test_substeps_on_the_lanes_are_a_frame_too():
     # the app's tear scene as the window compiles it (tearing and wind in) runs on the lanes,
     # whose frame is one kernel: 40 substeps from the panel are that frame, hand and tears
-    sc = scenes.load("tear")
+    sc = small_tear()
     a, b = Cloth(sc, interactive=True), Cloth(sc, interactive=True)
     assert a.path().startswith("lanes")
     sa, sb = DragScript(a, sc.drags), DragScript(b, sc.drags)

@@ -11,7 +11,7 @@ import scenes
 from cloth import Cloth, Scene
 from cloth.grid import chain
 from cloth.script import DragScript
-from helpers import QUIET, energy_of_spring, mesh_problems, small, spring
+from helpers import QUIET, energy_of_spring, mesh_problems, small, spring, small_tear
 
 
 @pytest.mark.parametrize("h", [0.02, 0.05, 0.1])
@@ -104,7 +104,7 @@ def test_implicit_euler_holds_pins_and_the_hand_exactly_through_the_filter():
 
 @pytest.mark.parametrize("integrator", ["implicit_euler", "xpbd"])
 def test_the_scripted_rip_tears_and_leaves_a_valid_mesh(integrator):
-    sc = small(scenes.load("tear"), n=16, integrator=integrator)
+    sc = small(small_tear(), n=16, integrator=integrator)
     c = Cloth(sc)
     script = DragScript(c, sc.drags)
     for _ in range(90):
@@ -119,7 +119,7 @@ def test_xpbd_tears_on_constraint_force():
     # the tear scene's hand pulls with constraint forces of up to about 25 N at n = 16;
     # strain tearing off, only the force (lambda / h^2) breaks springs
     def breaks(tear_force):
-        sc = small(scenes.load("tear"), n=16, integrator="xpbd", tear_strain=0.0,
+        sc = small(small_tear(), n=16, integrator="xpbd", tear_strain=0.0,
                    tear_force=tear_force)
         c = Cloth(sc)
         script = DragScript(c, sc.drags)

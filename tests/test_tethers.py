@@ -11,6 +11,7 @@ import scenes
 from bench.refinement import sample, sheet, study
 from cloth import Cloth
 from cloth.script import DragScript
+from helpers import small_tear
 
 XPBD = ["integrator=xpbd", "substeps=20"]
 
@@ -95,7 +96,7 @@ def test_a_cut_frees_what_hangs_below_it():
 
 
 def test_tethers_off_compile_nothing():
-    sc = scenes.load("tear")
+    sc = small_tear()
     assert sc.tethers == 0
     c = Cloth(sc)
     assert c.physics.tethers is None and not c.features.tethers
