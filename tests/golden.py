@@ -4,6 +4,9 @@ physics keeps these rows bit for bit; a change of the physics re-records them on
 
     python tests/golden.py          re-record every run (tests/data/golden.json)
     python tests/golden.py --new    record only the runs the file lacks (a new solver, say)
+
+Float32 rounding follows the CPU's vector instructions (LLVM compiles for the host), so the rows
+hold on the kind of CPU they were recorded on, which the file names ("_machine").
 """
 import dataclasses
 import json
@@ -14,6 +17,22 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 PATH = os.path.join(HERE, "data", "golden.json")
 FRAMES = 24
 TIMING = ("sim_ms", "render_ms")
+
+
+def machine():
+    """The CPU features LLVM's code follows, as one line ("x86_64 avx2 fma", say)."""
+    import platform
+    flags = set()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith(("flags", "Features")):
+                    flags = set(line.split(":", 1)[1].split())
+                    break
+    except OSError:
+        pass
+    wanted = ("avx512f", "avx2", "fma", "sse4_2", "asimd", "sve")
+    return " ".join([platform.machine()] + [w for w in wanted if w in flags])
 
 
 def cases():
@@ -67,12 +86,15 @@ def record(only_new=False):
     from cloth.runtime import init
     init("cpu")
     data = json.load(open(PATH)) if only_new and os.path.exists(PATH) else {}
+    if data.get("_machine", machine()) != machine():
+        sys.exit(f"{PATH} was recorded on '{data['_machine']}', this is '{machine()}': re-record all")
+    data["_machine"] = machine()
     for name, sc, frames in cases():
         if name not in data:
             data[name] = run(sc, frames)
     with open(PATH, "w") as f:
         json.dump(data, f, indent=0)
-    print(f"wrote {PATH}: {len(data)} runs")
+    print(f"wrote {PATH}: {len(data) - 1} runs on {machine()}")
 
 
 if __name__ == "__main__":
