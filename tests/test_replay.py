@@ -4,6 +4,12 @@ import numpy as np
 
 import scenes
 from cloth.session import Replay, Session
+from helpers import small_tear
+
+
+def load(name):
+    """scenes.load, with the tear scene on the tests' small grid (helpers.small_tear)."""
+    return small_tear() if name == "tear" else scenes.load(name)
 
 
 def drive(session):
@@ -30,8 +36,8 @@ def drive(session):
 
 
 def test_replay_reproduces_the_live_run(tmp_path):
-    sc = scenes.load("tear")
-    live = Session(sc, record=True, loader=scenes.load)
+    sc = load("tear")
+    live = Session(sc, record=True, loader=load)
     want = drive(live)
     path = tmp_path / "input.jsonl"
     live.save(path)
@@ -39,7 +45,7 @@ def test_replay_reproduces_the_live_run(tmp_path):
     assert head["frames"] == 60 and head["scene"] == "tear"
     assert {e["type"] for e in events} >= {"grab", "drag", "set", "release", "reset"}
 
-    again = Session(sc, seed=head["seed"], interactive=head["interactive"], loader=scenes.load)
+    again = Session(sc, seed=head["seed"], interactive=head["interactive"], loader=load)
     play = Replay(again, events)
     for k in range(60):
         play.before_frame()
@@ -49,10 +55,10 @@ def test_replay_reproduces_the_live_run(tmp_path):
 
 
 def test_a_run_without_events_differs_so_the_test_can_fail():
-    sc = scenes.load("tear")
-    live = Session(sc, record=True, loader=scenes.load)
+    sc = load("tear")
+    live = Session(sc, record=True, loader=load)
     want = drive(live)
-    plain = Session(sc, loader=scenes.load)
+    plain = Session(sc, loader=load)
     for _ in range(30):
         plain.step()
     assert not np.array_equal(plain.cloth.positions(), want[29])
@@ -78,7 +84,7 @@ def test_a_scene_switch_frees_the_old_cloth_and_a_reset_restarts_the_same_one():
     # and freeing a field tree makes Taichi compile the live kernels again: a stall of about
     # a second in the middle of the next drag. The session frees it when it replaces it.
     import gc
-    s = Session(scenes.load("hanging"), loader=scenes.load)
+    s = Session(scenes.load("hanging"), loader=load)
     old = s.cloth
     s.step()
     s.apply("scene", name="tear")
@@ -93,7 +99,7 @@ def test_a_scene_switch_frees_the_old_cloth_and_a_reset_restarts_the_same_one():
     s.apply("reset")
     assert s.cloth is c and c.stats()["torn"] == 0 and c.params.integrator == "symplectic_euler"
     again = pull(s, 30)
-    fresh = pull(Session(scenes.load("tear"), loader=scenes.load), 30)
+    fresh = pull(Session(load("tear"), loader=load), 30)
     assert again[-1][2]["torn"] > 0
     for k, (a, b) in enumerate(zip(again, fresh)):
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[2] == b[2], k
@@ -103,11 +109,11 @@ def test_a_reset_after_a_blow_up_starts_clean():
     # 37 rows in lanes of 6: padding rows the gather never writes; a blow-up's NaN left there
     # would reach the reset cloth through a masked spring term (0 * NaN)
     sc = scenes.load("hanging").with_overrides(["n=37"])
-    s = Session(sc, loader=scenes.load)
+    s = Session(sc, loader=load)
     s.step()
     s.cloth.solver.lanes.s.fill(float("nan"))          # what a blow-up leaves in the buffers
     s.apply("reset")
-    fresh = Session(sc, loader=scenes.load)
+    fresh = Session(sc, loader=load)
     for _ in range(5):
         s.step()
         fresh.step()

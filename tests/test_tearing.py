@@ -7,13 +7,13 @@ import pytest
 import scenes
 from cloth import Cloth
 from cloth.script import DragScript
-from helpers import QUIET, mesh_problems, small
+from helpers import QUIET, mesh_problems, small, small_tear
 from ui import render
 
 
 def sheet(n=3, **kw):
     """A vertical sheet with no forces, to stretch by hand."""
-    base = scenes.load("tear")
+    base = small_tear()
     return small(base, n=n, pinned_edges=(), drags=(), ground=None, dt=1e-9, substeps=1,
                  **{**QUIET, "ks": 10.0, "ks_shear": 1.0, **kw})
 
@@ -100,7 +100,7 @@ def test_checking_only_the_suspects_fixes_every_bowtie_an_exhaustive_check_would
 
 
 def test_the_tear_scene_tears_under_its_scripted_drag():
-    sc = scenes.load("tear")
+    sc = small_tear()
     c = Cloth(sc)
     script = DragScript(c, sc.drags)
     torn = []
@@ -117,7 +117,7 @@ def test_the_tear_scene_tears_under_its_scripted_drag():
 
 
 def test_when_spare_slots_run_out_tearing_stops_once_and_the_run_goes_on(capsys):
-    sc = dataclasses.replace(scenes.load("tear"), tear_capacity=0.005).validate()
+    sc = dataclasses.replace(small_tear(), tear_capacity=0.005).validate()
     c = Cloth(sc)
     script = DragScript(c, sc.drags)
     for _ in range(110):
@@ -157,7 +157,7 @@ def cut_across(c, row):
 
 @pytest.mark.parametrize("which", ["software", "ggui"])
 def test_background_shows_through_a_tear(which):
-    sc = small(scenes.load("tear"), n=16, ground=None, drags=())
+    sc = small(small_tear(), n=16, ground=None, drags=())
     c = Cloth(sc)
     fr = render.Frame(c)
     fr.update()
@@ -183,7 +183,7 @@ def test_background_shows_through_a_tear(which):
 def test_tearing_on_with_nothing_tearing_moves_the_cloth_exactly_as_tearing_off():
     # until the first tear a tearable grid gathers its forces from the grid stencil, the same
     # arithmetic as a cloth that cannot tear; after it, from the spring lists tearing edits
-    base = small(scenes.load("tear"), n=16, drags=())
+    base = small(small_tear(), n=16, drags=())
     off = Cloth(dataclasses.replace(base, tear_strain=0.0).validate())
     idle = Cloth(dataclasses.replace(base, tear_strain=5.0).validate())     # never reached
     for _ in range(20):
@@ -212,7 +212,7 @@ def test_a_cut_does_not_make_the_cloth_jitter():
     share its k and kd, and a vertex's pieces share its mass as they share its stiffness.
     With equal masses and twins at full k, a cut across the tear scene's sheet left corner
     pieces at 1/8 of the mass and the cut jittered at 25 m/s within a frame."""
-    sc = dataclasses.replace(scenes.load("tear"), drags=())
+    sc = dataclasses.replace(small_tear(), drags=())
     c = Cloth(sc)
     for _ in range(5):
         c.step()
@@ -233,7 +233,7 @@ def test_an_euler_solver_made_after_a_tear_takes_the_torn_cloth_over():
     """Switching the integrator builds the new solver then; on the lanes it must start from
     the topology as torn (cut springs masked, copies and their springs beside the grid), not
     as built: the same motion as a cloth that was cut under symplectic Euler all along."""
-    sc = dataclasses.replace(scenes.load("tear"), drags=())
+    sc = dataclasses.replace(small_tear(), drags=())
     a, b = Cloth(dataclasses.replace(sc, integrator="xpbd")), Cloth(sc)
     for c in (a, b):
         centre = c.positions()[c.particle_at(0.5, 0.5)].astype(float)
@@ -250,7 +250,7 @@ def test_an_euler_solver_made_after_a_tear_takes_the_torn_cloth_over():
 def test_a_tears_field_writes_leave_the_fields_as_a_full_write_would():
     # a tear writes only the rows it touched (write_changes); the fields must then hold
     # exactly what copying every mirror whole (write_fields) gives
-    sc = small(scenes.load("tear"), n=16)
+    sc = small(small_tear(), n=16)
     c = Cloth(sc)
     script = DragScript(c, sc.drags)
     for _ in range(80):

@@ -34,7 +34,7 @@ def test_tethers_keep_xpbds_hung_sheet_its_length(lanes):
 
 
 def pulled(**kw):
-    sc = dataclasses.replace(scenes.load("tear"), tear_strain=0.0, tethers=1, **kw).validate()
+    sc = dataclasses.replace(small_tear(), tear_strain=0.0, tethers=1, **kw).validate()
     a, b = Cloth(sc, real=ti.f64), Cloth(sc, real=ti.f64, lanes=False)
     assert a.path().startswith("lanes") and b.path() == "step by step"
     return sc, a, b, DragScript(a, sc.drags), DragScript(b, sc.drags)
@@ -75,7 +75,7 @@ def test_tethers_on_the_lanes_are_the_step_paths(integrator, monkeypatch):
 def test_a_cut_frees_what_hangs_below_it():
     # a cut across the sheet's middle row cuts the tethers whose rest segment it crosses: the
     # lower half falls away, the upper half keeps its tethers
-    sc = dataclasses.replace(scenes.load("tear"), drags=(), tear_strain=0.3, tethers=1).validate()
+    sc = dataclasses.replace(small_tear(), drags=(), tear_strain=0.3, tethers=1).validate()
     c = Cloth(sc)
     n = sc.n
     row = n // 2
