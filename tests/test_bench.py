@@ -81,3 +81,27 @@ def test_far_strain_sees_a_stretch_away_from_the_hand_and_the_tears_only():
     s = next(k for k, (a, b) in enumerate(orig.tolist()) if q in (a, b))
     c.tearing.cut_springs([s])
     assert far_strain(c) < 0.01
+
+
+def test_the_window_bench_times_a_scene_in_the_window_and_in_the_benchmark():
+    import re
+    import shutil
+    import subprocess
+    import sys
+    from conftest import ROOT
+    bad = subprocess.run([sys.executable, "-m", "bench.window", "--scenes", "nope"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "unknown scene 'nope'" in bad.stderr
+    assert bad.stderr.count("\n") == 1
+    if not shutil.which("Xvfb"):
+        pytest.skip("needs Xvfb")
+    r = subprocess.run([sys.executable, "-m", "bench.window", "--scenes", "hanging", "--frames", "5"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    if "wrote no frames" in r.stdout and "Vulkan" in r.stdout:
+        pytest.skip("no Vulkan driver for GGUI")
+    m = re.search(r"hanging: window sim ([\d.]+) ms \(median of 5\), --bench ([\d.]+) ms: ([\d.]+)x",
+                  r.stdout)
+    assert m, r.stdout
+    win, ref, ratio = map(float, m.groups())
+    assert win > 0 and ref > 0 and ratio == pytest.approx(win / ref, abs=0.01)

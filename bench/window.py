@@ -1,0 +1,112 @@
+"""Each scene's simulation time in the app's window (under Xvfb, GGUI on the software Vulkan
+driver) against its `python main.py --bench` time, one scene after the other:
+
+    python -m bench.window [--scenes tear,hanging,...] [--frames 120]
+
+The window's figure is the median `sim_ms` of its `--stats` rows after the first 10 frames
+(the kernels compile there); the benchmark's is its median over as many frames. The window
+plays no scripted hand: for a scene that has one (tear, rip, flap) its frames hang or lie
+still where the benchmark's rip, so the two are different work and the line says so.
+"""
+import json
+import os
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import scenes
+
+from .common import Parser
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SKIP = 10           # the window's first frames compile the kernels
+
+
+def stats_rows(path):
+    try:
+        text = open(path).read()
+    except OSError:
+        return []
+    return [json.loads(x) for x in text[: text.rfind("\n") + 1].splitlines() if x.strip()]
+
+
+def window_ms(scene, frames, env, tmp, timeout):
+    """Median sim_ms of the app's window over `frames` frames after SKIP, or None."""
+    stats = os.path.join(tmp, f"{scene}.jsonl")
+    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--scene", scene,
+                             "--stats", stats, "--width", "640", "--height", "480"],
+                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.time() + timeout
+    try:
+        while time.time() < deadline and proc.poll() is None and len(stats_rows(stats)) < SKIP + frames:
+            time.sleep(0.5)
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)          # the app stops cleanly, its rows kept
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    ms = [r["sim_ms"] for r in stats_rows(stats)[SKIP: SKIP + frames] if "sim_ms" in r]
+    if not ms:
+        err = (proc.stderr.read() if proc.stderr else "").strip().splitlines()
+        print(f"{scene}: the window wrote no frames ({err[-1] if err else 'no message'})")
+        return None
+    return statistics.median(ms), len(ms)
+
+
+def bench_ms(scene, frames, env, tmp):
+    out = os.path.join(tmp, f"{scene}.json")
+    r = subprocess.run([sys.executable, os.path.join(ROOT, "main.py"), "--bench", "--scene",
+                        scene, "--frames", str(frames), "--json", out], env=env, cwd=ROOT,
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f"{scene}: --bench failed: {r.stderr.strip().splitlines()[-1:]}")
+        return None
+    return json.load(open(out))["ms_per_frame"]
+
+
+def main(argv=None):
+    ap = Parser(prog="python -m bench.window", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", default=",".join(scenes.ORDER),
+                    help="comma-separated scene names (default: every scene)")
+    ap.add_argument("--frames", type=int, default=120, help="frames timed in each (default 120)")
+    ap.add_argument("--timeout", type=float, default=300, help="seconds a window may take")
+    a = ap.parse_args(argv)
+    names = [s for s in a.scenes.split(",") if s]
+    for s in names:
+        if s not in scenes.ORDER:
+            ap.error(f"unknown scene '{s}'; known: {', '.join(scenes.ORDER)}")
+    if not (shutil.which("Xvfb")):
+        print("python -m bench.window: needs Xvfb (apt-get install xvfb mesa-vulkan-drivers)",
+              file=sys.stderr)
+        return 2
+    tmp = tempfile.mkdtemp(prefix="tearcloth-window-")
+    env = dict(os.environ, XDG_RUNTIME_DIR=os.environ.get("XDG_RUNTIME_DIR") or tmp)
+    display = ":" + str(50 + os.getpid() % 20)
+    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.5)
+        for s in names:
+            win = window_ms(s, a.frames, dict(env, DISPLAY=display), tmp, a.timeout)
+            ref = bench_ms(s, a.frames, env, tmp)
+            if win is None or ref is None:
+                continue
+            hand = " (the benchmark's frames include its scripted hand, the window's do not)" \
+                if scenes.load(s).drags else ""
+            print(f"{s}: window sim {win[0]:.2f} ms (median of {win[1]}), --bench {ref:.2f} ms: "
+                  f"{win[0] / ref:.2f}x{hand}", flush=True)
+    finally:
+        xvfb.terminate()
+        xvfb.wait()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
