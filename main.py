@@ -142,7 +142,9 @@ def load_scene(a):
             return sc
         sc = sc.with_overrides(a.effective_sets)
         from cloth import stability
-        changed = [p.split("=", 1)[0].strip() for p in a.effective_sets]
+        from lessons import changed_keys
+        ours = getattr(a, "lesson_sets", [])
+        changed = changed_keys(ours, a.effective_sets[len(ours):])
         sc, said = stability.fit_substeps(sc, changed)
         if said:
             print(said, file=sys.stderr)
@@ -161,6 +163,7 @@ def load_lesson(a):
     except lessons.LessonError as e:
         fail(str(e))
     a.scene = les.scene
+    a.lesson_sets = list(les.sets)
     a.set = list(les.sets) + a.set
     a.compare = a.compare or list(les.compare)
     a.frames = a.frames or les.frames

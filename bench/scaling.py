@@ -19,7 +19,9 @@ GPU_TEAR_SIZES = (256, 512, 1024)
 def tearable_at(n):
     """The tear scene's cloth at n x n without its scripted hand, substeps at 0.8 of the
     predicted stability limit (finer cloths need smaller steps)."""
-    sc = dataclasses.replace(scenes.load("tear"), name=f"tear{n}", n=n, drags=()).validate()
+    from scenes.tear import SMALL          # the 40 substeps the table was measured from
+    sc = dataclasses.replace(scenes.load("tear").with_overrides(SMALL), name=f"tear{n}", n=n,
+                             drags=()).validate()
     return sc.with_overrides([f"substeps={max(sc.substeps, stability.stable_substeps(sc))}"])
 
 

@@ -37,10 +37,13 @@ def stats_rows(path):
 def window_ms(scene, frames, env, tmp, timeout):
     """Median sim_ms of the app's window over `frames` frames after SKIP, or None."""
     stats = os.path.join(tmp, f"{scene}.jsonl")
-    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--scene", scene,
-                             "--stats", stats, "--width", "640", "--height", "480"],
-                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+    err_path = os.path.join(tmp, f"{scene}.err")
+    with open(err_path, "w") as err:
+        # SIGINT reset: a child of a background job inherits it ignored
+        proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--scene", scene,
+                                 "--stats", stats, "--width", "640", "--height", "480"],
+                                env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + timeout
     try:
         while time.time() < deadline and proc.poll() is None and len(stats_rows(stats)) < SKIP + frames:
@@ -52,10 +55,12 @@ def window_ms(scene, frames, env, tmp, timeout):
                 proc.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 proc.kill()
+                proc.wait()
     ms = [r["sim_ms"] for r in stats_rows(stats)[SKIP: SKIP + frames] if "sim_ms" in r]
     if not ms:
-        err = (proc.stderr.read() if proc.stderr else "").strip().splitlines()
-        print(f"{scene}: the window wrote no frames ({err[-1] if err else 'no message'})")
+        err = open(err_path).read().strip().splitlines()
+        vulkan = [ln for ln in err if "Vulkan" in ln]
+        print(f"{scene}: the window wrote no frames ({(vulkan or err or ['no message'])[-1]})")
         return None
     return statistics.median(ms), len(ms)
 
@@ -66,7 +71,7 @@ def bench_ms(scene, frames, env, tmp):
                         scene, "--frames", str(frames), "--json", out], env=env, cwd=ROOT,
                        capture_output=True, text=True)
     if r.returncode != 0:
-        print(f"{scene}: --bench failed: {r.stderr.strip().splitlines()[-1:]}")
+        print(f"{scene}: --bench failed: {(r.stderr.strip().splitlines() or ['no message'])[-1]}")
         return None
     return json.load(open(out))["ms_per_frame"]
 
@@ -91,21 +96,30 @@ def main(argv=None):
     display = ":" + str(50 + os.getpid() % 20)
     xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    failed = 0
     try:
         time.sleep(1.5)
+        if xvfb.poll() is not None:
+            print(f"python -m bench.window: Xvfb did not start on {display}", file=sys.stderr)
+            return 1
         for s in names:
             win = window_ms(s, a.frames, dict(env, DISPLAY=display), tmp, a.timeout)
-            ref = bench_ms(s, a.frames, env, tmp)
+            ref = bench_ms(s, a.frames, env, tmp) if win is not None else None
             if win is None or ref is None:
+                failed += 1
                 continue
             hand = " (the benchmark's frames include its scripted hand, the window's do not)" \
                 if scenes.load(s).drags else ""
             print(f"{s}: window sim {win[0]:.2f} ms (median of {win[1]}), --bench {ref:.2f} ms: "
                   f"{win[0] / ref:.2f}x{hand}", flush=True)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
     finally:
         xvfb.terminate()
         xvfb.wait()
-    return 0
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

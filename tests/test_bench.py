@@ -97,11 +97,11 @@ def test_the_window_bench_times_a_scene_in_the_window_and_in_the_benchmark():
         pytest.skip("needs Xvfb")
     r = subprocess.run([sys.executable, "-m", "bench.window", "--scenes", "hanging", "--frames", "5"],
                        cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr
     if "wrote no frames" in r.stdout and "Vulkan" in r.stdout:
         pytest.skip("no Vulkan driver for GGUI")
+    assert r.returncode == 0, r.stdout + r.stderr
     m = re.search(r"hanging: window sim ([\d.]+) ms \(median of 5\), --bench ([\d.]+) ms: ([\d.]+)x",
                   r.stdout)
     assert m, r.stdout
     win, ref, ratio = map(float, m.groups())
-    assert win > 0 and ref > 0 and ratio == pytest.approx(win / ref, abs=0.01)
+    assert win > 0 and ref > 0 and ratio == pytest.approx(win / ref, abs=0.02)

@@ -6,9 +6,20 @@ import pytest
 
 import lessons
 import scenes
-from cloth import stability
+from cloth import grid, stability
 from ui.compare import parse
 from ui.stepping import step_report
+
+
+def test_a_lessons_fixed_step_yields_to_a_finer_grid_the_user_asks_for():
+    # break_vs_split fixes the 32 x 32 sheet's 40 substeps; --set n=64 on it needs more, and
+    # gets them as on the scene itself, unless the user fixes the step too
+    les = lessons.load("break_vs_split")
+    assert lessons.scene_of(les).substeps == 40
+    finer = lessons.scene_of(les, ("n=64",))
+    assert finer.n == 64 and finer.substeps > 40
+    assert finer.dt <= 0.8 * stability.max_stable_dt(grid.grid(finer), finer) * 1.0001
+    assert lessons.scene_of(les, ("n=64", "substeps=50")).substeps == 50
 
 
 def test_list_lessons_names_every_lesson_in_order(run_main):
