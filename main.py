@@ -140,14 +140,12 @@ def load_scene(a):
         a.effective_sets = list(a.set) + ([f"fps={a.fps}"] if a.fps else [])
         if not a.effective_sets:
             return sc
-        sc = sc.with_overrides(a.effective_sets)
         from cloth import stability
-        from lessons import changed_keys
-        ours = getattr(a, "lesson_sets", [])
-        changed = changed_keys(ours, a.effective_sets[len(ours):])
-        sc, said = stability.fit_substeps(sc, changed)
+        ours = getattr(a, "lesson_sets", [])      # a lesson's values, then the user's
+        sc, said = stability.fit_in_stages(sc, [ours, a.effective_sets[len(ours):]])
+        for line in said:
+            print(line, file=sys.stderr)
         if said:
-            print(said, file=sys.stderr)
             a.effective_sets.append(f"substeps={sc.substeps}")   # the app's resets and replays keep it
         return sc
     except SceneError as e:

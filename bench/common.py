@@ -69,6 +69,22 @@ def interleaved(cloths, rounds):
     return {k: statistics.median(v) for k, v in times.items()}
 
 
+def start_xvfb(base):
+    """A virtual screen for the app's window, display base + pid % 20: (Xvfb process, display),
+    or (None, why) where it does not start."""
+    import shutil
+    import subprocess
+    if not shutil.which("Xvfb"):
+        return None, "needs Xvfb (apt-get install xvfb mesa-vulkan-drivers)"
+    display = ":" + str(base + os.getpid() % 20)
+    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.5)
+    if xvfb.poll() is not None:
+        return None, f"Xvfb did not start on {display}"
+    return xvfb, display
+
+
 class Parser(argparse.ArgumentParser):
     """A bench tool's options: a mistake is one line and exit code 2 (as main.py's)."""
     def error(self, message):

@@ -14,7 +14,7 @@ import sys
 import tempfile
 import time
 
-from .common import Parser
+from .common import Parser, start_xvfb
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MARKS = (300, 1000)
@@ -59,12 +59,11 @@ def run(kind, scene, frames, stock, tmp, timeout):
     cmd = [sys.executable, os.path.join(ROOT, "main.py"), "--scene", scene, "--stats", stats]
     xvfb = None
     if kind == "app":
-        if not (shutil.which("Xvfb") and shutil.which("xdotool")):
+        if not shutil.which("xdotool"):
             return None, "needs Xvfb and xdotool"
-        display = ":" + str(70 + os.getpid() % 20)
-        xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(1.5)
+        xvfb, display = start_xvfb(70)
+        if xvfb is None:
+            return None, display
         env["DISPLAY"] = display
         cmd += ["--width", "640", "--height", "480"]
     else:

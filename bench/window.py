@@ -20,7 +20,7 @@ import time
 
 import scenes
 
-from .common import Parser
+from .common import Parser, start_xvfb
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SKIP = 10           # the window's first frames compile the kernels
@@ -87,21 +87,14 @@ def main(argv=None):
     for s in names:
         if s not in scenes.ORDER:
             ap.error(f"unknown scene '{s}'; known: {', '.join(scenes.ORDER)}")
-    if not (shutil.which("Xvfb")):
-        print("python -m bench.window: needs Xvfb (apt-get install xvfb mesa-vulkan-drivers)",
-              file=sys.stderr)
+    xvfb, display = start_xvfb(50)
+    if xvfb is None:
+        print(f"python -m bench.window: {display}", file=sys.stderr)
         return 2
     tmp = tempfile.mkdtemp(prefix="tearcloth-window-")
     env = dict(os.environ, XDG_RUNTIME_DIR=os.environ.get("XDG_RUNTIME_DIR") or tmp)
-    display = ":" + str(50 + os.getpid() % 20)
-    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     failed = 0
     try:
-        time.sleep(1.5)
-        if xvfb.poll() is not None:
-            print(f"python -m bench.window: Xvfb did not start on {display}", file=sys.stderr)
-            return 1
         for s in names:
             win = window_ms(s, a.frames, dict(env, DISPLAY=display), tmp, a.timeout)
             ref = bench_ms(s, a.frames, env, tmp) if win is not None else None

@@ -112,6 +112,21 @@ def fit_substeps(scene, changed, margin=0.8):
                  f"the predicted limit {h:.3g} s of {scene.integrator}); set dt or substeps to fix the step")
 
 
+def fit_in_stages(scene, stages, margin=0.8):
+    """--set pairs in stages (a lesson's values, then the user's): each stage applied to the
+    last, its substeps fitted to the keys it set, so a step one stage fixed yields to a later
+    stage that resizes without fixing it, as a scene's declared step does. (scene, lines
+    saying what was raised)."""
+    said = []
+    for pairs in stages:
+        if not pairs:
+            continue
+        scene, line = fit_substeps(scene.with_overrides(pairs),
+                                   [p.split("=", 1)[0].strip() for p in pairs], margin)
+        said += [line] if line else []
+    return scene, said
+
+
 def advice(top, scene):
     """A one-line warning when dt exceeds the predicted limit, else None."""
     h = max_stable_dt(top, scene)

@@ -35,29 +35,13 @@ def all_lessons():
     return [load(name) for name in ORDER]
 
 
-def changed_keys(lesson_sets, user_sets):
-    """The keys stability.fit_substeps counts as set: the lesson's and the user's, except that
-    a step the lesson fixes (dt, substeps) yields when the user changes the grid or the material
-    and not the step, as a scene's own declared step does."""
-    from cloth.stability import RESIZING
-    own = [p.split("=", 1)[0].strip() for p in user_sets]
-    theirs = [p.split("=", 1)[0].strip() for p in lesson_sets]
-    if set(own) & set(RESIZING) and not set(own) & {"dt", "substeps"}:
-        theirs = [k for k in theirs if k not in ("dt", "substeps")]
-    return theirs + own
-
-
 def scene_of(lesson, sets=()):
     """The lesson's scene with its settings (and `sets`, as --set after them), substeps fitted
     as main.py fits them."""
     import scenes
     from cloth import stability
     sc = scenes.load(lesson.scene)
-    pairs = list(lesson.sets) + list(sets)
-    if not pairs:
-        return sc
-    sc, _ = stability.fit_substeps(sc.with_overrides(pairs), changed_keys(lesson.sets, sets))
-    return sc
+    return stability.fit_in_stages(sc, [list(lesson.sets), list(sets)])[0]
 
 
 def simulate(lesson, frames=None, sets=(), log=None):

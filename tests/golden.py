@@ -41,11 +41,10 @@ def cases():
     import scenes
     from cloth.scene import INTEGRATORS
     out = []
-    from scenes.tear import SMALL
+    from helpers import small_tear
     for name in scenes.ORDER:
-        sc = scenes.load(name)
-        if name == "tear":              # the rows were recorded on the tear scene's old grid
-            sc = sc.with_overrides(SMALL)
+        # the tear rows were recorded on the tear scene's old grid
+        sc = small_tear() if name == "tear" else scenes.load(name)
         n = 16 if name == "drape" else 12
         small = dataclasses.replace(sc, n=n, mass=sc.mass * (n / sc.n) ** 2 if name != "drape"
                                     else float(n * n), size=(n - 1) / n if name == "drape" else sc.size,
@@ -56,7 +55,7 @@ def cases():
             out.append((f"{name}-noprovot/explicit_euler",
                         dataclasses.replace(small, integrator="explicit_euler", strain_limit=0.0,
                                             tear_strain=0.0).validate(), 300))
-    rip = dataclasses.replace(scenes.load("tear").with_overrides(SMALL), n=16, mass=0.4).validate()
+    rip = dataclasses.replace(small_tear(), n=16, mass=0.4).validate()
     for integ in ("symplectic_euler", "xpbd"):
         out.append((f"tear-rip16/{integ}", dataclasses.replace(rip, integrator=integ).validate(), 90))
     return out

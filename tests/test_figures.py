@@ -9,8 +9,7 @@ from PIL import Image
 import scenes
 from bench import plot as wp
 from cloth import Cloth, solvers
-from tests.helpers import small
-from helpers import small_tear
+from tests.helpers import small, small_tear
 from ui import figures
 from ui.stats import open_stats
 
