@@ -5,8 +5,9 @@ physics keeps these rows bit for bit; a change of the physics re-records them on
     python tests/golden.py          re-record every run (tests/data/golden.json)
     python tests/golden.py --new    record only the runs the file lacks (a new solver, say)
 
-Float32 rounding follows the CPU's vector instructions (LLVM compiles for the host), so the rows
-hold on the kind of CPU they were recorded on, which the file names ("_machine").
+Float32 rounding follows the CPU's vector instructions (LLVM compiles for the host), so the file
+keeps one set of rows per kind of CPU (keyed by `machine()`); recording replaces only this CPU's
+set. A CPU with no set of its own skips the golden test with that reason.
 """
 import dataclasses
 import json
@@ -79,21 +80,25 @@ def run(sc, frames):
     return rows
 
 
+def load():
+    """{machine: {case: rows}} from the file."""
+    return json.load(open(PATH)) if os.path.exists(PATH) else {}
+
+
 def record(only_new=False):
     sys.path.insert(0, os.path.dirname(HERE))
     import cloth  # noqa: F401
     from cloth.runtime import init
     init("cpu")
-    data = json.load(open(PATH)) if only_new and os.path.exists(PATH) else {}
-    if data.get("_machine", machine()) != machine():
-        sys.exit(f"{PATH} was recorded on '{data['_machine']}', this is '{machine()}': re-record all")
-    data["_machine"] = machine()
+    every = load()
+    mine = every.get(machine(), {}) if only_new else {}
     for name, sc, frames in cases():
-        if name not in data:
-            data[name] = run(sc, frames)
+        if name not in mine:
+            mine[name] = run(sc, frames)
+    every[machine()] = mine
     with open(PATH, "w") as f:
-        json.dump(data, f, indent=0)
-    print(f"wrote {PATH}: {len(data) - 1} runs on {machine()}")
+        json.dump(every, f, indent=0, sort_keys=True)
+    print(f"wrote {PATH}: {len(mine)} runs on '{machine()}' ({len(every)} kinds of CPU)")
 
 
 if __name__ == "__main__":
