@@ -1,9 +1,9 @@
 """What self-collision costs (python -m bench.selfcollision [--sizes 32,64] [--frames 30]): the
 fold scene at n x n (substeps raised as --set n raises them) as it collapses, timed a frame of
-each cloth in turn (common.interleaved): with self-collision on the step-by-step path, the same
-cloth without it on that path, and without it on the SIMD lanes (which do not carry it yet);
-ns per particle-substep, the pass's share of a step-path substep, and how often the neighbour
-lists were rebuilt (substeps a rebuild, over the timed frames)."""
+each cloth in turn (common.interleaved): with self-collision and without it, on the SIMD lanes
+(the fast path) and on the step-by-step path; ns per particle-substep, the pass's cost and its
+share of a substep without it on each path, and how often the neighbour lists were rebuilt
+(substeps a rebuild, over the timed frames)."""
 import dataclasses
 
 import scenes
@@ -16,9 +16,10 @@ from .common import interleaved
 def cloths(n):
     sc, _ = fit_substeps(scenes.load("fold").with_overrides([f"n={n}"]), ["n"])
     off = dataclasses.replace(sc, self_collision=0).validate()
-    return sc, {"self-collision, step by step": Cloth(sc),
-                "without, step by step": Cloth(off, lanes=False),
-                "without, lanes": Cloth(off)}
+    return sc, {"self-collision, lanes": Cloth(sc),
+                "without, lanes": Cloth(off),
+                "self-collision, step by step": Cloth(sc, lanes=False),
+                "without, step by step": Cloth(off, lanes=False)}
 
 
 def table(n, frames):
@@ -26,19 +27,20 @@ def table(n, frames):
     for c in cs.values():           # the sheet standing: compile, then let it start to fall
         for _ in range(3):
             c.step()
-    s = cs["self-collision, step by step"].physics.selfc
+    s = cs["self-collision, lanes"].physics.selfc
     b0 = s.builds[None]
     ms = interleaved(cs, frames)
     builds = s.builds[None] - b0
     per = 1e6 / (n * n * sc.substeps)
-    on, off = ms["self-collision, step by step"], ms["without, step by step"]
     print(f"fold {n}x{n}, {sc.substeps} substeps, frames 4-{4 + frames} (medians):")
     for k, v in ms.items():
         print(f"  {k:30s} {v:8.2f} ms a frame, {v * per:6.1f} ns per particle-substep")
-    print(f"  the pass: {(on - off) * per:.1f} ns per particle-substep, {(on - off) / off:.0%} of "
-          f"a step-path substep; lists rebuilt every "
-          f"{(frames + 1) * sc.substeps / max(builds, 1):.1f} substeps ({builds} rebuilds), "
-          f"{s.dropped[None]} pairs left out", flush=True)
+    for path in ("lanes", "step by step"):
+        on, off = ms[f"self-collision, {path}"], ms[f"without, {path}"]
+        print(f"  the pass, {path}: {(on - off) * per:.1f} ns per particle-substep, "
+              f"{(on - off) / off:.0%} of a substep without it")
+    print(f"  lists rebuilt every {(frames + 1) * sc.substeps / max(builds, 1):.1f} substeps "
+          f"on the lanes ({builds} rebuilds), {s.dropped[None]} pairs left out", flush=True)
     for c in cs.values():
         c.close()
 

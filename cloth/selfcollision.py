@@ -3,7 +3,8 @@ cloth itself"), by constraint projection on positions (Mueller et al. 2007) betw
 as Ten Minute Physics' lecture 15 does it.
 
 Two particles that are not neighbours in the rest pose (rest distance over REST_FACTOR times
-the thickness T) may not come closer than T: each substep, after
+the thickness T, and over BEND_REACH grid spacings: the partners of a bend spring, which holds
+their distance itself, never collide) may not come closer than T: each substep, after
 Provot's limit and the tethers and before the colliders, every particle moves out of its
 overlaps by its inverse-mass share, averaged over its contacts (Jacobi: per particle, so thread
 order does not matter), and its velocity takes the same correction over h (as Provot's).
@@ -28,7 +29,8 @@ import taichi as ti
 MAX_NEIGHBOURS = 48
 RADIUS = 2.0            # the search radius over the thickness
 SPEED = 0.25            # speed limit: SPEED * thickness a substep
-REST_FACTOR = 1.5       # pairs this close (x thickness) in the rest pose never collide
+REST_FACTOR = 1.5       # pairs this close (x thickness) in the rest pose never collide,
+BEND_REACH = 2.05       # nor pairs this close (x the grid spacing): a bend spring's two ends
 CELL_FACTOR = 1.0       # the hash's cell over the search diameter (any >= 1: the same answer)
 
 
@@ -40,17 +42,23 @@ class SelfCollision:
         self.real = model.real
         self.thickness = float(thickness)
         self.radius = RADIUS * self.thickness
+        # the rest distance at and under which a pair never collides
+        self.near = max(REST_FACTOR * self.thickness, BEND_REACH * model.scene.spacing)
         self.cell = 2.0 * self.radius * max(CELL_FACTOR, 1.0)    # a search diameter at least
         self.table = 1 << int(np.ceil(np.log2(max(2 * P, 2))))
         # rest positions: a split copy inherits its parent's (a kept per-particle field)
         self.rest = state.keep_per_particle(g.vector(3, model.real, P))
         self.cell_of = g.field(ti.i32, P)
+        self.entry_x = g.vector(3, model.real, P)    # each entry's position and rest position,
+        self.entry_rest = g.vector(3, model.real, P)  # in entry order (read in sequence)
         self.count = g.field(ti.i32, self.table)
         self.start = g.field(ti.i32, self.table + 1)
         self.entries = g.field(ti.i32, P)
         self.nbr = g.field(ti.i32, (P, MAX_NEIGHBOURS))
         self.n_nbr = g.field(ti.i32, P)
         self.nbr_d2 = g.field(model.real, (P, MAX_NEIGHBOURS))     # (while a list is built)
+        self.act = g.field(ti.i32, P)           # the particles with a neighbour listed, in order
+        self.n_act = g.field(ti.i32, ())        # (the only ones the projection can move)
         self.dx = g.vector(3, model.real, P)
         self.x_built = g.vector(3, model.real, P)  # positions at the last rebuild
         self.moved = g.field(ti.i32, ())            # 1: a particle moved past the slack since
@@ -66,6 +74,7 @@ class SelfCollision:
         next substep."""
         self.rest.from_numpy(rest)
         self.n_nbr.fill(0)
+        self.n_act[None] = 0
         self.dropped[None] = 0
         self.due[None] = 1
         self.builds[None] = 0
@@ -90,12 +99,18 @@ class SelfCollision:
         """Rebuild the lists when due, then project the overlaps (module docstring)."""
         self.measure_moves()
         self.plan()
+        self.rebuild()
+        self.project()
+        self.apply_and_limit()
+
+    @ti.func
+    def rebuild(self):
+        """The lists, where plan() found them due (else nothing)."""
         self.count_cells()
         self.scan_cells()
         self.fill_cells()
         self.gather_neighbours()
-        self.project()
-        self.apply_and_limit()
+        self.list_active()
 
     @ti.func
     def measure_moves(self):
@@ -163,18 +178,25 @@ class SelfCollision:
         for p in range(self.build_n[None]):
             h = self.cell_of[p]
             self.entries[self.start[h] + self.count[h]] = p
+            self.entry_x[self.start[h] + self.count[h]] = self.state.x[p]
+            self.entry_rest[self.start[h] + self.count[h]] = self.rest[p]
             self.count[h] += 1
 
     @ti.func
     def gather_neighbours(self):
         """Each particle's candidates within the search radius that are not rest neighbours,
-        in index order."""
-        x, rest = ti.static(self.state.x, self.rest)
+        in index order. Each pair is tested once, from its lower index, and offered to both
+        lists (serial: the order of offers is the particles'; a full list keeps the nearest
+        whatever that order)."""
+        rest = ti.static(self.rest)
         r2 = self.radius * self.radius
-        near2 = (REST_FACTOR * self.thickness) ** 2
-        ti.loop_config(serialize=self.model.loops.heavy)
+        near2 = self.near ** 2
+        ti.loop_config(serialize=self.model.loops.light)
         for p in range(self.build_n[None]):
-            xp, rp = x[p], rest[p]
+            self.n_nbr[p] = 0
+        ti.loop_config(serialize=True)
+        for p in range(self.build_n[None]):
+            xp, rp = self.state.x[p], rest[p]
             # a cell is at least 2 r wide, so what lies within r of p lies in the 2 x 2 x 2
             # cells around the corner of p's cell nearest to it
             f = xp / self.cell
@@ -182,7 +204,6 @@ class SelfCollision:
             hs = ti.Vector([0] * 8)
             for d in ti.static(range(8)):
                 hs[d] = self.cell_hash(base + ti.Vector([d >> 2, (d >> 1) & 1, d & 1]))
-            k = 0
             for d in ti.static(range(8)):
                 h = hs[d]
                 seen = False                # two of the 8 cells in one bucket: read it once
@@ -190,13 +211,30 @@ class SelfCollision:
                     if hs[e] == h:
                         seen = True
                 if not seen:
-                    for i in range(self.start[h], self.start[h + 1]):
-                        q = self.entries[i]
-                        d2 = (x[q] - xp).norm_sqr()
-                        if q != p and d2 < r2 and (rest[q] - rp).norm_sqr() > near2:
-                            k = self.offer(p, k, q, d2)
-            self.sort_list(p, k)
-            self.n_nbr[p] = k
+                    # a bucket lists its particles in index order: those above p, from the top
+                    i = self.start[h + 1] - 1
+                    while i >= self.start[h] and self.entries[i] > p:
+                        d2 = (self.entry_x[i] - xp).norm_sqr()
+                        if d2 < r2 and (self.entry_rest[i] - rp).norm_sqr() > near2:
+                            q = self.entries[i]
+                            self.n_nbr[p] = self.offer(p, self.n_nbr[p], q, d2)
+                            self.n_nbr[q] = self.offer(q, self.n_nbr[q], p, d2)
+                        i -= 1
+        ti.loop_config(serialize=self.model.loops.heavy)
+        for p in range(self.build_n[None]):
+            self.sort_list(p, self.n_nbr[p])
+
+    @ti.func
+    def list_active(self):
+        """The particles with a neighbour listed, in index order (serial: a run does not
+        depend on threads); only they can be moved or slowed by the projection."""
+        ti.loop_config(serialize=True)
+        for p in range(self.build_n[None]):
+            if p == 0:
+                self.n_act[None] = 0
+            if self.n_nbr[p] > 0:
+                self.act[self.n_act[None]] = p
+                self.n_act[None] += 1
 
     @ti.func
     def offer(self, p, k, q, d2):
@@ -236,7 +274,8 @@ class SelfCollision:
         x = ti.static(self.state.x)
         T = self.thickness
         ti.loop_config(serialize=m.loops.heavy)
-        for p in range(m.live_particles[None]):
+        for a in range(self.n_act[None]):
+            p = self.act[a]
             acc = ti.Vector.zero(self.real, 3)
             wp = self.hand.inv_mass(m.w, p)
             hits = 0
@@ -255,16 +294,23 @@ class SelfCollision:
     def apply_and_limit(self):
         m, st = self.model, self.state
         h = self.params.dt[None]
-        vmax = SPEED * self.thickness / h
         ti.loop_config(serialize=m.loops.light)
-        for p in range(m.live_particles[None]):
+        for a in range(self.n_act[None]):
+            p = self.act[a]
             if self.hand.moves_freely(m.w, p):
-                st.x[p] += self.dx[p]
-                v = st.v[p] + self.dx[p] / h
-                s = v.norm()
-                if s > vmax and self.n_nbr[p] > 0:
-                    v *= vmax / s
-                st.v[p] = v
+                st.x[p], st.v[p] = self.moved_by(p, st.x[p], st.v[p], h)
+
+    @ti.func
+    def moved_by(self, p, x, v, h):
+        """Listed particle p's x and v after its projection: moved by dx, v by dx / h, its
+        speed then capped at SPEED thickness / h."""
+        x1 = x + self.dx[p]
+        v1 = v + self.dx[p] / h
+        s = v1.norm()
+        vmax = SPEED * self.thickness / h
+        if s > vmax:
+            v1 *= vmax / s
+        return x1, v1
 
     # ---------------------------------------------------------------- stats
     @ti.kernel

@@ -1,5 +1,6 @@
 """A run driven by input events (grab, drag, release, cut, parameter changes, reset, scene, camera),
-each applied before a given simulated frame. The app records what it applies; a replay applies
+each applied before a given simulated frame. A parameter change that decides what the cloth
+compiles (REBUILD_KEYS: self-collision) starts a new cloth with it, from the scene's start. The app records what it applies; a replay applies
 the same events at the same frames, and since the step is deterministic, gives the same motion.
 
 Input file (JSON lines): a header {"tearcloth_input": 1, "scene", "sets", "seed",
@@ -13,6 +14,14 @@ from .sim import Cloth
 
 FORMAT = 1
 TYPES = ("grab", "drag", "release", "cut", "set", "reset", "scene", "camera")
+# keys a "set" cannot change in a running cloth, since they decide what it compiles: setting one
+# builds a new cloth with the values, from the scene's start (as a scene switch does)
+REBUILD_KEYS = ("self_collision",)
+
+
+def rebuilds(values):
+    """Does a "set" of these values need a new cloth (REBUILD_KEYS)?"""
+    return any(k in REBUILD_KEYS for k in values)
 
 
 class Session:
@@ -72,7 +81,10 @@ class Session:
             return c.cut(data["origin"], data["direction"], data["radius"])
         elif kind == "set":
             values = {k: tuple(v) if isinstance(v, list) else v for k, v in data["values"].items()}
-            c.set_params(dataclasses.replace(c.params, **values).validate())
+            if rebuilds(values):
+                self.load(dataclasses.replace(c.params, **values).validate())
+            else:
+                c.set_params(dataclasses.replace(c.params, **values).validate())
         elif kind == "reset":
             self.reset()
         elif kind == "scene":

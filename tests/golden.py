@@ -4,6 +4,9 @@ physics keeps these rows bit for bit; a change of the physics re-records them on
 
     python tests/golden.py          re-record every run (tests/data/golden.json)
     python tests/golden.py --new    record only the runs the file lacks (a new solver, say)
+    python tests/golden.py fold flap    re-record the runs whose names start so (a change of
+                                    the physics there); other CPUs' rows of them, now stale,
+                                    are dropped, and the test skips them there until recorded
 
 Float32 rounding follows the CPU's vector instructions (LLVM compiles for the host), so the file
 keeps one set of rows per kind of CPU (keyed by `machine()`); recording replaces only this CPU's
@@ -85,16 +88,22 @@ def load():
     return json.load(open(PATH)) if os.path.exists(PATH) else {}
 
 
-def record(only_new=False):
+def record(only_new=False, prefixes=()):
     sys.path.insert(0, os.path.dirname(HERE))
     import cloth  # noqa: F401
     from cloth.runtime import init
     init("cpu")
     every = load()
-    mine = every.get(machine(), {}) if only_new else {}
+    mine = every.get(machine(), {}) if only_new or prefixes else {}
     for name, sc, frames in cases():
-        if name not in mine:
+        again = any(name.startswith(p) for p in prefixes)
+        was = mine.get(name)
+        if name not in mine or again:
             mine[name] = run(sc, frames)
+        if again and mine[name] != was:
+            for other, rows in every.items():
+                if other != machine() and rows.pop(name, None) is not None:
+                    print(f"dropped '{other}' rows of {name} (stale: record them there)")
     every[machine()] = mine
     with open(PATH, "w") as f:
         json.dump(every, f, indent=0, sort_keys=True)
@@ -102,4 +111,4 @@ def record(only_new=False):
 
 
 if __name__ == "__main__":
-    record(only_new="--new" in sys.argv)
+    record(only_new="--new" in sys.argv, prefixes=[a for a in sys.argv[1:] if a != "--new"])

@@ -13,6 +13,9 @@ def test_golden_rows_are_reproduced_bit_for_bit(name):
         pytest.skip(f"no golden rows for this CPU ('{golden.machine()}'; the file has "
                     f"{sorted(golden.load())}): record them with python tests/golden.py")
     sc, frames = CASES[name]
+    if name not in RECORDED and any(name in rows for rows in golden.load().values()):
+        pytest.skip(f"{name}: recorded on other CPUs only (a physics change re-recorded it "
+                    f"there): python tests/golden.py {name}")
     assert name in RECORDED, "case missing from tests/data/golden.json: python tests/golden.py --new"
     got = golden.run(sc, frames)
     want = RECORDED[name]

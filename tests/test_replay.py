@@ -118,3 +118,39 @@ def test_a_reset_after_a_blow_up_starts_clean():
         s.step()
         fresh.step()
     assert np.array_equal(s.cloth.positions(), fresh.cloth.positions())
+
+
+def test_switching_self_collision_builds_a_new_cloth_and_replays(tmp_path):
+    # self-collision is compiled in or out, so the panel's switch (a "set" event) builds a new
+    # cloth with it, from the scene's start; a reset keeps the switch; the replay does the same
+    sc = scenes.load("hanging")
+    live = Session(sc, record=True, loader=load)
+    first = live.cloth
+    assert first.physics.selfc is None
+    for _ in range(5):
+        live.step()
+    live.apply("set", values={"self_collision": 1, "ks": 900.0})
+    on = live.cloth
+    assert on is not first and first.groups == []           # the old cloth freed
+    assert on.physics.selfc is not None and on.params.ks == 900.0
+    assert on.stats()["frame"] == 0 and "self_gap" in on.stats()
+    rows = []
+    for k in range(12):
+        if k == 8:
+            live.apply("reset")
+        live.step()
+        rows.append(live.cloth.positions().copy())
+    assert live.cloth is on and on.physics.selfc is not None    # the reset kept it on
+    path = tmp_path / "input.jsonl"
+    live.save(path)
+    head, events = Session.read(path)
+    again = Session(sc, loader=load)
+    play = Replay(again, events)
+    for _ in range(5):
+        play.before_frame()
+        again.step()
+    for k in range(12):
+        play.before_frame()
+        again.step()
+        assert np.array_equal(again.cloth.positions(), rows[k]), f"frame {k} differs"
+    assert again.cloth.physics.selfc is not None

@@ -22,14 +22,14 @@ def run(sc, frames, cloth=None):
 
 
 def closest_non_neighbours(c):
-    """The smallest distance between two live particles more than REST_FACTOR x the thickness
-    apart in the rest pose (brute force, float64), and the rest positions used."""
+    """The smallest distance between two live particles farther apart in the rest pose than
+    the lists' rest filter (brute force, float64), and the thickness."""
     x = c.positions().astype(np.float64)
     rest = c.physics.selfc.rest.to_numpy()[: len(x)].astype(np.float64)
     d = np.linalg.norm(x[:, None] - x[None], axis=2)
     r = np.linalg.norm(rest[:, None] - rest[None], axis=2)
     T = c.params.self_gap_target
-    far = r > selfcollision.REST_FACTOR * T
+    far = r > c.physics.selfc.near
     return d[far].min(), T
 
 
@@ -65,7 +65,7 @@ def test_without_self_collision_the_layers_pass_through_each_other():
     x = c.positions().astype(np.float64)
     rest = c.top.rest
     d = np.linalg.norm(x[:, None] - x[None], axis=2)
-    far = np.linalg.norm(rest[:, None] - rest[None], axis=2) > selfcollision.REST_FACTOR * sc.spacing
+    far = np.linalg.norm(rest[:, None] - rest[None], axis=2) > selfcollision.BEND_REACH * sc.spacing
     assert d[far].min() < 0.5 * sc.spacing
 
 
@@ -78,7 +78,7 @@ def test_the_lists_hold_every_pair_within_the_search_radius(folded):
     rest = s.rest.to_numpy()[:live].astype(np.float64)
     d = np.linalg.norm(xb[:, None] - xb[None], axis=2)
     r = np.linalg.norm(rest[:, None] - rest[None], axis=2)
-    want = (d < s.radius) & (r > selfcollision.REST_FACTOR * s.thickness)
+    want = (d < s.radius) & (r > s.near)
     np.fill_diagonal(want, False)
     nbr, count = s.nbr.to_numpy(), s.n_nbr.to_numpy()
     assert s.dropped[None] == 0 and want.sum() > 100        # the folded layers meet
@@ -154,3 +154,35 @@ def test_a_full_list_keeps_the_nearest_whatever_the_cells_and_says_so_once(monke
     assert np.array_equal(a.positions(), b.positions())
     said = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("self-collision:")]
     assert len(said) == 2                       # once for each cloth
+
+
+@pytest.mark.parametrize("integrator,parallel", [("symplectic_euler", False),
+                                                 ("symplectic_euler", True), ("xpbd", False)])
+def test_on_the_lanes_the_pass_is_the_step_paths(integrator, parallel, monkeypatch):
+    # The fold's collapse amplifies round-off (the lanes and the step path part by 1e-6 m
+    # before the layers meet), so both start from one state with the layers in contact: the
+    # lanes' cloth at frame 24, copied into a step-path cloth, the lists rebuilt on both. Over
+    # the next frames the projection moves particles on both, and the lanes (a frame as one
+    # serial kernel, or a parallel launch a substep) give the step path's motion to round-off.
+    import taichi as ti
+    from cloth import model
+    if parallel:
+        monkeypatch.setattr(model, "PARALLEL_MIN_LANES", 0)
+    sc = dataclasses.replace(scenes.load("fold"), integrator=integrator).validate()
+    a, b = Cloth(sc, real=ti.f64), Cloth(sc, real=ti.f64, lanes=False)
+    assert a.path() == "lanes x8" + ("" if parallel else " serial") and b.path() == "step by step"
+    run(sc, 24, cloth=a)
+    b.state.x.from_numpy(a.state.x.to_numpy())
+    b.state.v.from_numpy(a.state.v.to_numpy())
+    a.physics.selfc.due[None] = b.physics.selfc.due[None] = 1
+    T, moved = sc.self_gap_target, 0
+    for _ in range(3):
+        a.step()
+        b.step()
+        assert np.abs(a.positions() - b.positions()).max() < 1e-9
+        assert np.abs(a.velocities() - b.velocities()).max() < 1e-6
+        s = a.physics.selfc
+        act = s.act.to_numpy()[:s.n_act[None]]
+        moved += int((np.abs(s.dx.to_numpy()[act]).max(axis=1) > 0).sum())
+        assert a.stats()["self_gap"] == pytest.approx(b.stats()["self_gap"], abs=1e-9)
+    assert moved > 20 and a.stats()["self_gap"] < T      # the layers pressed on each other

@@ -275,6 +275,9 @@ class App:
             if new_speed != speed or new_heading != heading:
                 r = math.radians(new_heading)
                 changes["wind"] = [new_speed * math.cos(r), 0.0, new_speed * math.sin(r)]
+            on = bool(sc.self_collision)    # compiled in or out: the switch builds a new cloth
+            if gui.checkbox("self-collision (restarts)", on) != on:
+                changes["self_collision"] = int(not on)
             if changes:
                 if changes.get("tear_strain", sc.tear_strain) > 0 and not self.cloth.features.tearing:
                     changes.pop("tear_strain")

@@ -11,7 +11,7 @@ import numpy as np
 import taichi as ti
 
 from cloth import SceneError
-from cloth.session import Session
+from cloth.session import Session, rebuilds
 from cloth.sim import Unstable
 
 from . import geometry, render
@@ -110,7 +110,7 @@ class Copies:
     def apply(self, kind, **data):
         """The same event to every copy (a reset or scene switch thaws frozen copies)."""
         out = [s.apply(kind, **data) for s in self.sessions]
-        if kind in ("reset", "scene"):
+        if kind in ("reset", "scene") or (kind == "set" and rebuilds(data["values"])):
             self.frozen.clear()
             self.place()
         return any(out)

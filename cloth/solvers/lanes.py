@@ -41,6 +41,12 @@ A substep, in the order of cloth/passes.py:
               it; a pull on the cloth matches the step-by-step path to 1e-9 m in float64,
               tests/test_lanes.py), only their columns' ghosts are copied again, and a substep
               with none skips the colours;
+  self-collide  (where the scene declares it, after the limit and the tethers, before the
+              contacts, as the step-by-step path) cloth/selfcollision.py's pass on the State's
+              particles: the move check against the last rebuild a chunk at a time, every
+              position copied out, the lists rebuilt where due, the projection over the
+              particles with a neighbour listed, and their moves and speed caps applied back a
+              chunk at a time;
   tears       the same chunks' springs over tear_strain after the limit, and the extras', into
               the tear model's candidates; the frame stops there, the tear model edits the
               topology (Cloth.step), the masks and extras are brought up to date, and the frame
@@ -58,6 +64,7 @@ from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push
                        sphere_contact, spring_coefficient, spring_stiffness, tether_bound,
                        wind_coefficient, xpbd_dlambda)
 from ..runtime import own_attributes_first
+from ..selfcollision import SPEED as SELF_SPEED
 from ..tearing.base import Change
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
@@ -78,7 +85,7 @@ def lane_width(arch, real, n):
 
 class OnLanes:
     """What a solver with a lane form (Euler, XPBD) shares: its Lanes (None where they do not
-    apply: a GPU, box colliders, self-collision, lanes=False, a grid too small), kept up to date with the
+    apply: a GPU, box colliders, lanes=False, a grid too small), kept up to date with the
     cloth's topology."""
 
     @staticmethod
@@ -87,7 +94,7 @@ class OnLanes:
         arch = ti.lang.impl.current_cfg().arch
         f = physics.features
         width = (lane_width(arch, m.real, m.n) if m.grid_stencil and not f.boxes
-                 and not f.self_collision and physics.allow_lanes else None)
+                 and physics.allow_lanes else None)
         return Lanes(physics, m.grid_stencil, width, g, xpbd) if width else None
 
     def ready(self):
@@ -190,6 +197,12 @@ class Lanes:
         if self.tethered:
             self.anc = g.vector(W, real, (3, R, n))       # each particle's pin (where it is)
             self.tlen = g.vector(W, real, (R, n))         # its rest distance; 0: no tether
+        # self-collision (cloth/selfcollision.py) on the lanes' state; xb: each chunk's
+        # positions at the last rebuild of the neighbour lists (the move check)
+        self.selfc = physics.selfc if f.self_collision else None
+        self.self_colliding = self.selfc is not None
+        if self.self_colliding:
+            self.xb = g.vector(W, real, (3, R, n))
         self.extra_springs = []         # python mirror of ex_springs
         self.extra_set = set()
 
@@ -465,7 +478,8 @@ class Lanes:
         watch = ti.static(self.constrained and (sweeps > 0 or tear))
         # after Provot's limit or XPBD's constraints, contacts come last (cloth/passes.py's
         # order), else with the integration
-        late = ti.static((sweeps > 0 or self.xpbd or self.tethered)
+        selfc = ti.static(self.self_colliding)
+        late = ti.static((sweeps > 0 or self.xpbd or self.tethered or selfc)
                          and (self.features.ground or self.features.spheres))
         if ti.static(watch):
             self.n_flag[None] = 0
@@ -509,11 +523,13 @@ class Lanes:
                 ti.loop_config(serialize=False)
             for ib, j in ti.ndrange(self.R, self.n):
                 self.tether_chunk(dst, ib, j)
+        if ti.static(selfc):
+            self.self_collide(dst, par)
         if ti.static(late):
             self.collide_pass(dst, par)
             self.exchange(dst, 0, 6, par, False, True)
-        elif ti.static(sweeps > 0 or self.tethered):    # a tether moves any column: all
-            self.exchange(dst, 0, 6, par, ti.static(not self.tethered), True)
+        elif ti.static(sweeps > 0 or self.tethered or selfc):   # a tether or a contact moves
+            self.exchange(dst, 0, 6, par, ti.static(not (self.tethered or selfc)), True)  # any column
         if ti.static(tear):
             self.find_tears(dst)
 
@@ -532,6 +548,79 @@ class Lanes:
         for e in ti.static(range(3)):
             self.s[b, e, gi, gj] += f * dx[e]
             self.s[b, 3 + e, gi, gj] -= g * dx[e]
+
+    @ti.func
+    def self_collide(self, b, par: ti.template()):
+        """Self-collision on lane buffer b (SelfCollision.pass_, the same steps): in one pass over
+        the chunks, the move check against the positions of the last rebuild and every position
+        into the State; the lists rebuilt where due; the projection over the listed particles;
+        their moves and speed caps applied back in the lanes, a whole chunk at a time (their
+        ghost copies: the exchange after)."""
+        sc, m = self.selfc, self.model
+        x = ti.static(self.state.x)
+        slack = 0.5 * (sc.radius - sc.thickness)
+        sc.moved[None] = 0
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for ib, j in ti.ndrange(self.R, self.n):
+            gi, gj = ib + GHOST, j + GHOST
+            d2 = ti.Vector([0.0] * self.W, self.real)
+            for e in ti.static(range(3)):
+                d = self.s[b, e, gi, gj] - self.xb[e, ib, j]
+                d2 += d * d
+            if any_lane(d2 > slack * slack):
+                sc.moved[None] = 1
+            for l in ti.static(range(self.W)):
+                i = l * self.R + ib
+                if i < self.n:
+                    for e in ti.static(range(3)):
+                        x[i * self.n + j][e] = self.s[b, e, gi, gj][l]
+        if ti.static(self.constrained):
+            ti.loop_config(serialize=True)
+            for p in range(self.P0, m.live_particles[None]):
+                x[p] = self.ex_x[b, p - self.P0]
+                if (x[p] - sc.x_built[p]).norm_sqr() > slack * slack:
+                    sc.moved[None] = 1
+        sc.plan()
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for ib, j in ti.ndrange(ti.select(sc.build_n[None] > 0, self.R, 0), self.n):
+            for e in ti.static(range(3)):
+                self.xb[e, ib, j] = self.s[b, e, ib + GHOST, j + GHOST]
+        sc.rebuild()
+        sc.project()
+        h = self.params.dt[None]
+        vmax = SELF_SPEED * sc.thickness / h
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for ib, j in ti.ndrange(self.R, self.n):
+            # the listed (n_nbr > 0) free particles of the chunk; dx of the others is stale
+            gi, gj = ib + GHOST, j + GHOST
+            on = ti.Vector([0.0] * self.W, self.real)
+            dx = [ti.Vector([0.0] * self.W, self.real) for _ in ti.static(range(3))]
+            for l in ti.static(range(self.W)):
+                i = l * self.R + ib
+                if i < self.n:
+                    p = i * self.n + j
+                    if sc.n_nbr[p] > 0 and self.hand.moves_freely(m.w, p):
+                        on[l] = 1.0
+                        for e in ti.static(range(3)):
+                            dx[e][l] = sc.dx[p][e]
+            if any_lane(on):
+                v = [self.s[b, 3 + e, gi, gj] + dx[e] / h for e in ti.static(range(3))]
+                sp = ti.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                cap = ti.select((on > 0) & (sp > vmax), vmax / ti.max(sp, EPS), 1.0)
+                for e in ti.static(range(3)):
+                    self.s[b, e, gi, gj] += dx[e]
+                    self.s[b, 3 + e, gi, gj] = ti.select(on > 0, v[e] * cap,
+                                                         self.s[b, 3 + e, gi, gj])
+        if ti.static(self.constrained):
+            ti.loop_config(serialize=True)
+            for p in range(self.P0, m.live_particles[None]):
+                if sc.n_nbr[p] > 0 and self.hand.moves_freely(m.w, p):
+                    xp, vp = self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0]
+                    self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = sc.moved_by(
+                        p, xp, vp, h)
 
     @ti.func
     def limit_sweep(self, dst, par: ti.template()):
