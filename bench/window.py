@@ -1,10 +1,12 @@
 """Each scene's simulation time in the app's window (under Xvfb, GGUI on the software Vulkan
 driver) against its `python main.py --bench` time, one scene after the other:
 
-    python -m bench.window [--scenes tear,hanging,...] [--frames 120]
+    python -m bench.window [--scenes tear,hanging,...] [--frames 120] [--rounds 3]
 
 The window's figure is the median `sim_ms` of its `--stats` rows after the first 10 frames
-(the kernels compile there); the benchmark's is its median over as many frames. The window
+(the kernels compile there); the benchmark's is its median over as many frames. Each round
+runs one window and one benchmark; a scene's line gives each round's ratio and their median
+(on a shared machine one round's ratio of a sub-millisecond frame swings by a third). The window
 plays no scripted hand: for a scene that has one (tear, rip, flap) its frames hang or lie
 still where the benchmark's rip, so the two are different work and the line says so.
 """
@@ -38,6 +40,8 @@ def window_ms(scene, frames, env, tmp, timeout):
     """Median sim_ms of the app's window over `frames` frames after SKIP, or None."""
     stats = os.path.join(tmp, f"{scene}.jsonl")
     err_path = os.path.join(tmp, f"{scene}.err")
+    if os.path.exists(stats):               # an earlier round's rows
+        os.remove(stats)
     with open(err_path, "w") as err:
         # SIGINT reset: a child of a background job inherits it ignored
         proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--scene", scene,
@@ -81,9 +85,13 @@ def main(argv=None):
     ap.add_argument("--scenes", default=",".join(scenes.ORDER),
                     help="comma-separated scene names (default: every scene)")
     ap.add_argument("--frames", type=int, default=120, help="frames timed in each (default 120)")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="window and benchmark runs a scene, alternated (default 3)")
     ap.add_argument("--timeout", type=float, default=300, help="seconds a window may take")
     a = ap.parse_args(argv)
     names = [s for s in a.scenes.split(",") if s]
+    if a.rounds < 1 or a.frames < 1:
+        ap.error("--rounds and --frames at least 1")
     for s in names:
         if s not in scenes.ORDER:
             ap.error(f"unknown scene '{s}'; known: {', '.join(scenes.ORDER)}")
@@ -96,15 +104,22 @@ def main(argv=None):
     failed = 0
     try:
         for s in names:
-            win = window_ms(s, a.frames, dict(env, DISPLAY=display), tmp, a.timeout)
-            ref = bench_ms(s, a.frames, env, tmp) if win is not None else None
-            if win is None or ref is None:
+            got = []
+            for _ in range(a.rounds):
+                win = window_ms(s, a.frames, dict(env, DISPLAY=display), tmp, a.timeout)
+                ref = bench_ms(s, a.frames, env, tmp) if win is not None else None
+                if win is None or ref is None:
+                    break
+                got.append((win[0], ref, win[1]))
+            if len(got) < a.rounds:
                 failed += 1
                 continue
             hand = " (the benchmark's frames include its scripted hand, the window's do not)" \
                 if scenes.load(s).drags else ""
-            print(f"{s}: window sim {win[0]:.2f} ms (median of {win[1]}), --bench {ref:.2f} ms: "
-                  f"{win[0] / ref:.2f}x{hand}", flush=True)
+            rounds = ", ".join(f"{w:.2f} / {r:.2f} ms = {w / r:.2f}x" for w, r, _ in got)
+            ratio = statistics.median(w / r for w, r, _ in got)
+            print(f"{s}: window sim / --bench, medians of {got[0][2]} frames: {rounds}; "
+                  f"median ratio {ratio:.2f}x{hand}", flush=True)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

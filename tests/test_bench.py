@@ -95,13 +95,15 @@ def test_the_window_bench_times_a_scene_in_the_window_and_in_the_benchmark():
     assert bad.stderr.count("\n") == 1
     if not shutil.which("Xvfb"):
         pytest.skip("needs Xvfb")
-    r = subprocess.run([sys.executable, "-m", "bench.window", "--scenes", "hanging", "--frames", "5"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = subprocess.run([sys.executable, "-m", "bench.window", "--scenes", "hanging", "--frames", "5",
+                        "--rounds", "2"], cwd=ROOT, capture_output=True, text=True, timeout=600)
     if "wrote no frames" in r.stdout and "Vulkan" in r.stdout:
         pytest.skip("no Vulkan driver for GGUI")
     assert r.returncode == 0, r.stdout + r.stderr
-    m = re.search(r"hanging: window sim ([\d.]+) ms \(median of 5\), --bench ([\d.]+) ms: ([\d.]+)x",
-                  r.stdout)
+    m = re.search(r"hanging: window sim / --bench, medians of 5 frames: ([\d.]+) / ([\d.]+) ms = "
+                  r"([\d.]+)x, ([\d.]+) / ([\d.]+) ms = ([\d.]+)x; median ratio ([\d.]+)x", r.stdout)
     assert m, r.stdout
-    win, ref, ratio = map(float, m.groups())
-    assert win > 0 and ref > 0 and ratio == pytest.approx(win / ref, abs=0.02)
+    w1, b1, r1, w2, b2, r2, ratio = map(float, m.groups())
+    assert min(w1, b1, w2, b2) > 0
+    assert r1 == pytest.approx(w1 / b1, abs=0.02) and r2 == pytest.approx(w2 / b2, abs=0.02)
+    assert ratio == pytest.approx((r1 + r2) / 2, abs=0.01)      # the median of two

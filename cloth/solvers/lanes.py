@@ -68,6 +68,7 @@ from ..selfcollision import SPEED as SELF_SPEED
 from ..tearing.base import Change
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
+_NO_HAND = (np.zeros(3), np.zeros(3))
 X, Y, Z, VX, VY, VZ = range(6)
 LIMIT_MARGIN = 0.02    # chunks whose predicted strain comes within this of a threshold are visited
 
@@ -307,6 +308,10 @@ class Lanes:
     @ti.kernel
     def gather(self, b: ti.i32):
         """State, masses, the hand and normals -> the lanes (ghosts included) and the extras."""
+        self.gather_state(b)
+
+    @ti.func
+    def gather_state(self, b):
         m, st, hand = self.model, self.state, self.hand
         ti.loop_config(serialize=self.serial)
         for gr, j in ti.ndrange(self.R + 2 * GHOST, self.n):
@@ -372,6 +377,10 @@ class Lanes:
         """Lane buffer b and the extras -> the State's x and v. Returns the blow-up check on
         the way (Physics.find_nonfinite's: the smallest index of a particle whose x or v is
         not finite or that moves faster than SPEED_LIMIT, else -1), not a pass of its own."""
+        return self.scatter_state(b)
+
+    @ti.func
+    def scatter_state(self, b):
         st = self.state
         self.bad[None] = NONE_BAD
         ti.loop_config(serialize=self.serial)
@@ -407,11 +416,14 @@ class Lanes:
         iters = prm.scene.xpbd_iters if self.xpbd else 0
         tear = bool(tear and self.tearing)
         hand = self.hand.start_frame()
-        self.gather(0)
+        if not self.serial:
+            self.gather(0)
         s = 0
         while s < substeps:
             found = self.run(s, substeps, hand, wind, sweeps, tear, iters)
             if found < 0:
+                if self.serial:         # the frame kernel gathered and scattered
+                    return -found - 2 if found <= -2 else -1
                 break
             b = (found + 1) % 2          # the state after the substep that found tears
             self.scatter(b)
@@ -423,8 +435,10 @@ class Lanes:
 
     def run(self, start, substeps, hand, wind, sweeps, tear, iters=0):
         """Substeps start .. substeps-1 from buffer start % 2; returns the substep after which
-        tear candidates wait (its state in buffer (s + 1) % 2), or -1 at the frame's end."""
-        a, b = hand if hand is not None else (np.zeros(3), np.zeros(3))
+        tear candidates wait (its state in buffer (s + 1) % 2), or a negative number at the
+        frame's end: -1 (parallel substeps), or the serial frame's scatter check encoded as
+        -2 - bad (so -1: nothing bad)."""
+        a, b = hand if hand is not None else _NO_HAND
         a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
         moving = int(hand is not None)
         if self.serial:
@@ -440,9 +454,13 @@ class Lanes:
               sweeps: ti.template(), tear: ti.template(), keep: ti.template(),
               iters: ti.i32) -> ti.i32:
         """Substeps of a frame in one serial kernel, for cloths so small that a parallel launch
-        a substep would cost more than the work; stops after a substep that found tears.
-        XPBD's sweep count is a run-time loop here (the panel's slider compiles nothing; keep:
-        more than one, lambda carried across them)."""
+        a substep would cost more than the work (the State gathered into the lanes first, at
+        the frame's start, and scattered back at its end: one launch a frame); stops after a
+        substep that found tears (returns it; the caller scatters). XPBD's sweep count is a
+        run-time loop here (the panel's slider compiles nothing; keep: more than one, lambda
+        carried across them)."""
+        if start == 0:
+            self.gather_state(0)
         s, found = start, -1
         while s < substeps and found < 0:
             self.substep(s, substeps, a, b, moving, wind, sweeps, tear, iters, keep, False)
@@ -450,7 +468,10 @@ class Lanes:
                 if self.found[None] > 0:
                     found = s
             s += 1
-        return found
+        r = found
+        if found < 0:
+            r = -2 - self.scatter_state(substeps % 2)
+        return r
 
     @ti.kernel
     def one_substep(self, s: ti.i32, substeps: ti.i32, a: ti.types.vector(3, ti.f64),
