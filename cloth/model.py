@@ -15,6 +15,7 @@ class Family(IntEnum):
     STRUCTURAL = 0      # axis neighbours
     SHEAR = 1           # diagonals
     BEND = 2            # two apart
+    BIND = 3            # fraying: warp to weft at a crossing (Metaaphanon et al. 2009)
 
 
 IN_PLANE = (Family.STRUCTURAL, Family.SHEAR)      # the springs Provot limits and tearing breaks

@@ -4,10 +4,17 @@ recompiling. One place holds them all; `scene` is the Scene they were last set f
 import taichi as ti
 
 
+# fraying's binding (cloth/tearing/fray.py): k = ks / 4. A yarn particle has half its
+# crossing's mass and two yarn springs where the sheet had four structural and four shear
+# springs; with the binding at ks its fastest mode outran the sheet's (w h from 1.6 to 1.95
+# at the tear scene's step, and a 12 x 12 sheet blew up), at ks / 4 it stays under it.
+BIND_SHARE = 0.25
+
+
 @ti.data_oriented
 class LiveParams:
     def __init__(self, real, g):
-        self.k_family = g.vector(3, real, ())   # ks, ks_shear, ks_bend (N per strain)
+        self.k_family = g.vector(4, real, ())   # ks, ks_shear, ks_bend, a binding's (ks / 4)
         self.kd = g.field(real, ())                   # spring damper (N s/m)
         self.drag = g.field(real, ())
         self.gravity = g.vector(3, real, ())    # m/s^2
@@ -24,7 +31,7 @@ class LiveParams:
     def set(self, sc):
         """Copy a scene's live values into the fields (no recompilation)."""
         self.scene = sc
-        self.k_family[None] = (sc.ks, sc.ks_shear, sc.ks_bend)
+        self.k_family[None] = (sc.ks, sc.ks_shear, sc.ks_bend, BIND_SHARE * sc.ks)
         self.kd[None] = sc.kd
         self.drag[None] = sc.drag
         self.gravity[None] = (0.0, -sc.gravity, 0.0)

@@ -233,7 +233,7 @@ class Physics:
         if ti.static(self.features.tearing):
             ti.loop_config(serialize=True)
             for s in range(m.spring_count, m.live_springs[None]):
-                if m.spring_alive[s] and m.spring_family[s] != Family.BEND:
+                if m.spring_alive[s] and m.spring_family[s] < Family.BEND:     # in-plane
                     self.limit_spring(s, tau)
 
     @ti.func

@@ -13,7 +13,7 @@ from .solvers import NAMES as INTEGRATORS      # the solver registry: one list o
 
 DRAG_MODELS = ("quadratic", "linear")
 SPRING_SCALINGS = ("membrane", "rope")
-TEAR_MODELS = ("split", "break")               # cloth/tearing: the tear models
+TEAR_MODELS = ("split", "break", "fray")       # cloth/tearing: the tear models
 
 
 class SceneError(ValueError):
@@ -77,6 +77,13 @@ class Scene:
     tear_max_per_step: int = 8  # breaks a substep at most, worst first
     tear_capacity: float = 0.5  # spare particle slots for split vertices, as a fraction
     tear_model: str = "split"   # how a broken spring cuts the mesh (cloth/tearing)
+    # fraying (tear_model=fray, Metaaphanon et al. 2009; cloth/tearing/fray.py)
+    yarn_thickness: float = 0.0     # T, the warp-weft gap at a crossing (m); 0: a quarter spacing
+    bind_strain: float = 0.5    # a binding's stretch (of T) at which warp and weft part for good
+    yarn_break_strain: float = 1.0  # a yarn segment's strain at which it breaks
+    fray_radius: int = 1        # crossings within this many grid steps of a torn spring switch
+    fray_ease: float = 0.6      # sheet springs next to a broken yarn tear at this x tear_strain
+    draw_yarns: int = 0         # 1: draw the whole cloth as yarns (the Y key)
     tear_force: float = 0.0     # xpbd: constraint force (N, lambda / h^2) that breaks a spring; 0 off
     cg_tol: float = 1e-4        # implicit_euler: CG stops when the residual fell by this factor
     cg_iters: int = 100         # implicit_euler: CG iterations a step at most
@@ -108,6 +115,11 @@ class Scene:
     @property
     def spacing(self) -> float:
         return self.size / (self.n - 1)
+
+    @property
+    def yarn_gap(self) -> float:
+        """Fraying's thread thickness T: yarn_thickness, or a quarter of the spacing where 0."""
+        return self.yarn_thickness or 0.25 * self.spacing
 
     @property
     def self_gap_target(self) -> float:
@@ -240,7 +252,16 @@ PARAMS = {
     "tear_strain": Param(float, 0, 100, help="strain at which a spring breaks; 0 = off"),
     "tear_max_per_step": Param(int, 1, 100000, help="spring breaks a substep at most"),
     "tear_capacity": Param(float, 0, 10, help="spare particles for tearing, fraction of n^2"),
-    "tear_model": Param(str, choices=TEAR_MODELS, help="split: vertex splitting (Souza et al. 2014); break: springs vanish"),
+    "tear_model": Param(str, choices=TEAR_MODELS, help="split: vertex splitting (Souza et al. 2014); break: springs vanish; fray: into yarns (Metaaphanon et al. 2009)"),
+    "yarn_thickness": Param(float, 0, 1, unit="m",
+                            help="fray: thread thickness T, the warp-weft gap (m); 0 = a quarter of the spacing"),
+    "bind_strain": Param(float, 0, 100, lo_open=True,
+                         help="fray: a crossing's binding releases past this stretch of T"),
+    "yarn_break_strain": Param(float, 0, 100, lo_open=True, help="fray: strain at which a yarn segment breaks"),
+    "fray_radius": Param(int, 0, 8, help="fray: crossings within this many grid steps of a torn spring become yarns"),
+    "fray_ease": Param(float, 0, 1, lo_open=True,
+                       help="fray: sheet springs next to a broken yarn tear at fray_ease x tear_strain"),
+    "draw_yarns": Param(int, 0, 1, help="1: draw the whole cloth as yarns (key Y)"),
     "tear_force": Param(float, 0, 1e12, unit="N",
                         help="xpbd: constraint force (N) that breaks a spring; 0 = off"),
     "cg_tol": Param(float, 0, 1, lo_open=True, help="implicit_euler: relative CG tolerance"),

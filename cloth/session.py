@@ -1,6 +1,6 @@
 """A run driven by input events (grab, drag, release, cut, parameter changes, reset, scene, camera),
 each applied before a given simulated frame. A parameter change that decides what the cloth
-compiles (REBUILD_KEYS: self-collision) starts a new cloth with it, from the scene's start. The app records what it applies; a replay applies
+compiles (REBUILD_KEYS: self-collision, the tear model) starts a new cloth with it, from the scene's start. The app records what it applies; a replay applies
 the same events at the same frames, and since the step is deterministic, gives the same motion.
 
 Input file (JSON lines): a header {"tearcloth_input": 1, "scene", "sets", "seed",
@@ -16,7 +16,7 @@ FORMAT = 1
 TYPES = ("grab", "drag", "release", "cut", "set", "reset", "scene", "camera")
 # keys a "set" cannot change in a running cloth, since they decide what it compiles: setting one
 # builds a new cloth with the values, from the scene's start (as a scene switch does)
-REBUILD_KEYS = ("self_collision",)
+REBUILD_KEYS = ("self_collision", "tear_model")
 
 
 def rebuilds(values):

@@ -21,7 +21,7 @@ from . import solvers, tearing
 from .fields import FieldGroup, group_of
 from .hand import Hand
 from .model import Features, Model
-from .params import LiveParams
+from .params import BIND_SHARE, LiveParams
 from .passes import SPEED_LIMIT, Physics
 from .physics import stiffness_np
 from .state import State
@@ -166,6 +166,8 @@ class Cloth:
                 change.tethers_cut = self.physics.cut_tethers(change.splits)
             if self.physics.selfc is not None:      # the copies join the neighbour lists
                 self.physics.selfc.rebuild_soon()
+        if len(change.moves):                       # after the copies: fraying's offsets
+            self.state.set_positions(*change.moves)
         for s in self._solvers.values():
             if hasattr(s, "notify_model_changed"):
                 s.notify_model_changed(change)
@@ -264,7 +266,24 @@ class Cloth:
         self.hand.release()
 
     def pick(self, origin, direction):
-        return self.views.pick(origin, direction)
+        """The particle under a ray: the nearest triangle's (Views.pick), or a yarn particle
+        (fraying) within a thread's thickness of the ray and nearer than that triangle."""
+        p = self.views.pick(origin, direction)
+        ids = self.tearing.yarn_particles() if hasattr(self.tearing, "yarn_particles") else ()
+        if len(ids):
+            o = np.asarray(origin, float)
+            d = np.asarray(direction, float) / np.linalg.norm(direction)
+            x = self.positions().astype(np.float64)
+            rel = x[ids] - o
+            t = rel @ d
+            off = np.linalg.norm(rel - t[:, None] * d, axis=1)
+            reach = max(self.params.yarn_gap, 0.5 * self.params.spacing)
+            ok = np.nonzero((t > 0) & (off <= reach))[0]
+            if len(ok):
+                k = ok[np.argmin(t[ok])]
+                if p is None or t[k] <= (x[p] - o) @ d:
+                    return int(ids[k])
+        return p
 
     def cut(self, origin, direction, radius):
         """The cut tool: break, through the tear model, every structural and shear spring whose
@@ -280,7 +299,7 @@ class Cloth:
         hit = np.asarray(origin, float) + ((x[p] - origin) @ d) * d
         a, b, _, fam, alive = self.springs()
         mid = 0.5 * (x[a] + x[b])
-        near = np.nonzero(alive & (fam != 2) & (np.linalg.norm(mid - hit, axis=1) <= radius))[0]
+        near = np.nonzero(alive & (fam < 2) & (np.linalg.norm(mid - hit, axis=1) <= radius))[0]
         order = near[np.argsort(np.linalg.norm(mid[near] - hit, axis=1), kind="stable")]
         change = self.tearing.cut_springs(order)
         if change is None:
@@ -307,6 +326,17 @@ class Cloth:
 
     def springs(self):
         return self.model.springs()
+
+    def yarn_segments(self, whole=False):
+        """For the springs as built: their ends now and which to draw as yarns: fraying's
+        yarns (tear_model=fray), or every live one where the whole cloth is drawn as yarns."""
+        S0 = len(self.top.springs)
+        a, b, _, _, alive = self.springs()
+        a, b, alive = a[:S0], b[:S0], alive[:S0]
+        if whole:
+            return a, b, alive
+        kind = getattr(self.tearing, "kind", None)
+        return a, b, (alive & (kind[:S0] == 1)) if kind is not None else np.zeros(S0, bool)
 
     def spring_strains(self, families=(0, 1, 2)):
         x = self.positions().astype(np.float64)
@@ -342,10 +372,12 @@ class Cloth:
         v = self.velocities().astype(np.float64)
         m = self.model.m.to_numpy()[: len(x)].astype(np.float64)
         a, b, L, fam, alive = self.springs()
-        ks = stiffness_np((sc.ks, sc.ks_shear, sc.ks_bend), fam, L, self.features.membrane)
+        ks = stiffness_np((sc.ks, sc.ks_shear, sc.ks_bend, BIND_SHARE * sc.ks), fam, L,
+                         self.features.membrane)
         ks = ks * self.model.shares()
         length = np.linalg.norm(x[a] - x[b], axis=1)
         strain = np.where(alive, length / np.maximum(L, 1e-12) - 1.0, 0.0)
+        stretch = alive & (fam != 3)        # a fraying binding's stretch is not strain
         acts = alive & ~(self.features.membrane & (fam == 2) & (length > L))   # bend springs only push
         elastic = 0.5 * np.sum(np.where(acts, ks * (length - L) ** 2, 0.0))
         finite = bool(np.isfinite(x).all() and np.isfinite(v).all())
@@ -358,13 +390,14 @@ class Cloth:
             "particles": int(len(x)),
             "springs": int(alive.sum()),
             "torn": self.tearing.breaks if self.tearing is not None else 0,
-            "max_strain": float(strain[alive].max()) if alive.any() else 0.0,
-            "mean_strain": float(strain[alive].mean()) if alive.any() else 0.0,
+            "max_strain": float(strain[stretch].max()) if stretch.any() else 0.0,
+            "mean_strain": float(strain[stretch].mean()) if stretch.any() else 0.0,
             "kinetic_energy": float(0.5 * np.sum(m * np.sum(v * v, axis=1))),
             "potential_energy": float(np.sum(m * sc.gravity * x[:, 1]) + elastic),
             "penetration": float(self.penetration(x)),
             "finite": finite,
             **({"self_gap": self.physics.selfc.smallest_gap()} if self.physics.selfc is not None else {}),
+            **(self.tearing.stats() if hasattr(self.tearing, "stats") else {}),
         }
 
     def penetration(self, x=None):

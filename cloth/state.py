@@ -38,6 +38,20 @@ class State:
         if len(parents):
             self._copy(parents, children, len(self.kept))
 
+    def set_positions(self, ids, x):
+        """x[ids[k]] = x[k] (numpy), in one launch (a fraying conversion's offsets)."""
+        ids = np.asarray(ids, np.int32)
+        if len(ids):
+            real = np.float64 if self.real == ti.f64 else np.float32
+            self._set(ids, np.ascontiguousarray(x, dtype=real))
+
+    @ti.kernel
+    def _set(self, ids: ti.types.ndarray(), x: ti.types.ndarray()):
+        ti.loop_config(serialize=True)
+        for k in range(ids.shape[0]):
+            for c in ti.static(range(3)):
+                self.x[ids[k]][c] = x[k, c]
+
     @ti.kernel
     def _copy(self, src: ti.types.ndarray(), dst: ti.types.ndarray(), kept: ti.template()):
         # `kept`, the fields' count, in the kernel's key: a field registered later compiles anew

@@ -188,6 +188,10 @@ class Lanes:
             self.ex_f = g.vector(3, real, E)             # their spring forces this substep
             self.ex_springs = g.field(ti.i32, max(1, m.spring_capacity))   # springs off the lanes
             self.n_ex = g.field(ti.i32, ())
+            # the in-plane ones among them, which Provot's sweeps visit (fraying's bindings and
+            # yarn bend springs are two thirds of its extras)
+            self.ex_limited = g.field(ti.i32, max(1, m.spring_capacity))
+            self.n_limited = g.field(ti.i32, ())
             self.spring_of = g.field(ti.i32, (max(1, len(self.forward)), self.P0))
             self.found = g.field(ti.i32, ())
             if xpbd:
@@ -216,6 +220,11 @@ class Lanes:
             self.reset()
             if not self.model.intact[None]:
                 self.sync(Change(springs=set(range(self.model.live_springs[None]))))
+        if self.serial and self.tearing:
+            # a serial frame gathers and scatters inside its kernel; the scatter a tear's stop
+            # launches is compiled now (a state round trip), not in the frame of the first tear
+            self.gather(0)
+            self.scatter(0)
 
     def reset(self):
         """The topology as built: every stencil spring alive, no extras; the buffers zero as a
@@ -234,7 +243,7 @@ class Lanes:
         # n_ex = 0 through sync's kernel: compiled now, not in the frame of the first tear
         one = np.zeros(1, np.int32)
         self._sync(one, one, np.zeros(1, self.model.np_real), 0, one - 1, 0, 0, one - 1)
-        self._refresh(0, one - 1)       # the same for the refresh after an edit (no rows)
+        self._refresh(0, one - 1, one - 1)      # the same for the refresh after an edit (no rows)
         top, n = self.model.top, self.n
         a, b = top.springs[:, 0], top.springs[:, 1]
         self.orig = top.springs.copy()
@@ -349,28 +358,41 @@ class Lanes:
         velocities of the grid are as scatter(b) left them, and what gather reads of the hand
         (who is held, their offsets) does not change within a frame."""
         parts = sorted({p for pair in change.splits for p in pair if p < self.P0})
-        self._refresh(b, np.asarray(parts or [-1], np.int32))
+        moved = [int(p) for p in (change.moves[0] if len(change.moves) else ()) if p < self.P0]
+        self._refresh(b, np.asarray(parts or [-1], np.int32), np.asarray(moved or [-1], np.int32))
 
     @ti.kernel
-    def _refresh(self, b: ti.i32, parts: ti.types.ndarray()):
-        m, st, hand = self.model, self.state, self.hand
-        R, W, n = ti.static(self.R, self.W, self.n)
+    def _refresh(self, b: ti.i32, parts: ti.types.ndarray(), moved: ti.types.ndarray()):
+        m, st = self.model, self.state
         ti.loop_config(serialize=True)
         for k in range(parts.shape[0]):
-            p = parts[k]
-            if p >= 0:
-                # every lane row that holds p: its own chunk's, and a neighbour lane's ghost
-                i, j = p // n, p % n
-                for d in ti.static(range(-1, 2)):
-                    l = i // R + d
-                    gr = i - l * R + GHOST
-                    if 0 <= l < W and 0 <= gr < R + 2 * GHOST:
-                        self.w[gr, j + GHOST][l] = hand.inv_mass(m.w, p)
-                        if GHOST <= gr < R + GHOST:
-                            self.m[gr - GHOST, j][l] = m.m[p]
+            if parts[k] >= 0:
+                self.write_rows(b, parts[k], False)
+        ti.loop_config(serialize=True)
+        for k in range(moved.shape[0]):     # grid positions the edit set (fraying's offsets)
+            if moved[k] >= 0:
+                self.write_rows(b, moved[k], True)
         ti.loop_config(serialize=True)
         for p in range(self.P0, m.live_particles[None]):
             self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = st.x[p], st.v[p]
+
+    @ti.func
+    def write_rows(self, b, p, position: ti.template()):
+        """Grid particle p's mass (or, `position`, its position in buffer b) into every lane
+        row that holds it: its own chunk's, and a neighbour lane's ghost."""
+        m, R, W, n = self.model, ti.static(self.R), ti.static(self.W), ti.static(self.n)
+        i, j = p // n, p % n
+        for d in ti.static(range(-1, 2)):
+            l = i // R + d
+            gr = i - l * R + GHOST
+            if 0 <= l < W and 0 <= gr < R + 2 * GHOST:
+                if ti.static(position):
+                    for c in ti.static(range(3)):
+                        self.s[b, c, gr, j + GHOST][l] = self.state.x[p][c]
+                else:
+                    self.w[gr, j + GHOST][l] = self.hand.inv_mass(m.w, p)
+                    if GHOST <= gr < R + GHOST:
+                        self.m[gr - GHOST, j][l] = m.m[p]
 
     @ti.kernel
     def scatter(self, b: ti.i32) -> ti.i32:
@@ -1227,9 +1249,9 @@ class Lanes:
         md, hand = self.model, self.hand
         tau = self.params.strain_limit[None]
         ti.loop_config(serialize=True)
-        for e in range(self.n_ex[None]):
-            s = self.ex_springs[e]
-            if md.spring_alive[s] and md.spring_family[s] != Family.BEND:
+        for e in range(self.n_limited[None]):
+            s = self.ex_limited[e]
+            if md.spring_alive[s]:
                 pa, pb = md.spring_a[s], md.spring_b[s]
                 wa, wb = hand.inv_mass(md.w, pa), hand.inv_mass(md.w, pb)
                 xa, va = self.get(b, pa)
@@ -1281,12 +1303,13 @@ class Lanes:
         ti.loop_config(serialize=True)
         for e in range(self.n_ex[None]):
             s = self.ex_springs[e]
-            if eps > 0 and md.spring_alive[s] and md.spring_family[s] != Family.BEND:
+            if eps > 0 and md.spring_alive[s]:
+                t = tm.threshold(s, eps)
                 xa, va = self.get(b, md.spring_a[s])
                 xb, vb = self.get(b, md.spring_b[s])
                 L = md.spring_L[s]
                 d = xa - xb
-                if d.dot(d) > lim * L * L:
+                if t > 0 and d.dot(d) > (1.0 + t) ** 2 * L * L:
                     self.add_candidate(s, d.norm() / L - 1.0)
 
     @ti.func
@@ -1317,7 +1340,7 @@ class Lanes:
         lives, ends, orig = tm.alive, tm.ends, self.orig
         for s, r in zip(springs, share):
             alive = bool(lives[s])
-            moved = s >= S0 or (ends[s] != orig[s]).any()
+            moved = s >= S0 or (ends[s] != orig[s]).any() or s in change.detached
             if s < S0:
                 # off the lanes once cut or moved; else its share of a torn edge (twins)
                 mask.append(s)
@@ -1357,9 +1380,15 @@ class Lanes:
                 self.alive[slots[k], gi - GHOST, gj - GHOST][l] = values[k]
                 if values[k] != 1.0:
                     self.whole[gi - GHOST, gj - GHOST] = 0
+        if first == 0:
+            self.n_limited[None] = 0
         ti.loop_config(serialize=True)
         for k in range(n_ex - first):
-            self.ex_springs[first + k] = new[k]
+            s = new[k]
+            self.ex_springs[first + k] = s
+            if self.model.spring_family[s] < Family.BEND:      # in-plane: Provot's
+                self.ex_limited[self.n_limited[None]] = s
+                self.n_limited[None] += 1
         self.n_ex[None] = n_ex
 
 

@@ -133,7 +133,7 @@ class XPBD(OnLanes):
         eps = self.params.tear_strain[None]
         ti.loop_config(serialize=m.loops.light)
         for s in range(m.live_springs[None]):
-            if m.spring_alive[s] and m.spring_family[s] != Family.BEND:
+            if m.spring_alive[s] and m.spring_family[s] < Family.BEND:        # in-plane
                 L = m.spring_L[s]
                 e = (x[m.spring_a[s]] - x[m.spring_b[s]]).norm() / L - 1.0
                 over = ti.abs(self.lam[s]) / (h * h) / ti.cast(tear_force, m.real)

@@ -26,6 +26,8 @@ class Change:
     breaks: int = 0
     springs: set = field(default_factory=set)
     tethers_cut: list = field(default_factory=list)     # particles whose tether it cut
+    moves: tuple = ()           # (particles, positions (k, 3)) set after the copies (fraying)
+    detached: set = field(default_factory=set)          # springs a fast path must read one by one
 
 
 @ti.data_oriented
@@ -75,16 +77,23 @@ class TearModel:
         eps = self.params.tear_strain[None]
         ti.loop_config(serialize=m.loops.light)
         for s in range(m.live_springs[None]):
-            if eps > 0 and m.spring_alive[s] and m.spring_family[s] != Family.BEND:
+            if eps > 0 and m.spring_alive[s]:
+                t = self.threshold(s, eps)
                 L = m.spring_L[s]
                 d = x[m.spring_a[s]] - x[m.spring_b[s]]
-                lim = (1.0 + eps) * L
-                if d.dot(d) > lim * lim:       # e > eps without a root for the springs that pass
+                lim = (1.0 + t) * L
+                if t > 0 and d.dot(d) > lim * lim:     # e > t without a root for those that pass
                     e = d.norm() / L - 1.0
                     k = ti.atomic_add(self.n_cand[None], 1)
                     if k < self.candidate_capacity:
                         self.cand[k], self.cand_strain[k] = s, e
         return self.n_cand[None]
+
+    @ti.func
+    def threshold(self, s, eps):
+        """The strain past which live spring s is a candidate, 0 for never: tear_strain for
+        the structural and shear springs (fraying gives its yarns and bindings their own)."""
+        return ti.select(self.model.spring_family[s] < Family.BEND, eps, 0.0 * eps)
 
     @ti.kernel
     def find(self) -> ti.i32:
