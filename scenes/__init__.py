@@ -1,7 +1,7 @@
 """One small file a scene; each defines SCENE. ORDER fixes the list (and keys 1-9 in the app)."""
 import importlib
 
-ORDER = ("tear", "hanging", "drape", "flag", "rip", "fold", "flap")
+ORDER = ("tear", "hanging", "drape", "flag", "rip", "fold", "flap", "fray")
 
 
 def load(name):

@@ -108,6 +108,10 @@ def test_tab_switches_scene_and_ctrl_drag_cuts_and_both_replay(display, tmp_path
         app.key("Tab")                                     # as a plain Tab
         app.xd("keyup", "--window", app.wid, "shift")
         app.wait_rows(3, since=len(app.rows()))
+        for _ in range(60):     # a busy machine may take a while to build the scene again
+            if app.rows()[-1]["scene"] != switched["scene"]:
+                break
+            time.sleep(0.25)
         back = app.rows()[-1]
         app.quit()
     finally:

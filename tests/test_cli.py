@@ -61,7 +61,7 @@ def test_list_scenes(run_main):
     r = run_main("--list-scenes")
     assert r.returncode == 0
     names = [line.split()[0] for line in r.stdout.splitlines()]
-    assert names == ["tear", "hanging", "drape", "flag", "rip", "fold", "flap"]
+    assert names == ["tear", "hanging", "drape", "flag", "rip", "fold", "flap", "fray"]
     assert all(len(line.split(None, 1)) == 2 for line in r.stdout.splitlines())
 
 

@@ -118,7 +118,7 @@ def test_xpbd_stiffness(ran):
 
 
 def test_break_vs_split(ran):
-    cp, (broke, split) = ran("break_vs_split")
+    cp, (broke, split, frayed) = ran("break_vs_split")
     assert broke[-1]["particles"] == 32 * 32                  # nothing added
     # a rip is chaotic: a change of rounding moves the split's count by several (33 breaks
     # and 46 copies before the lanes summed forces in another order, 42 and 55 after)
@@ -126,7 +126,14 @@ def test_break_vs_split(ran):
     assert split[-1]["torn"] == pytest.approx(40, abs=8)
     assert 30 <= split[-1]["particles"] - 32 * 32 <= 70          # copies made
     assert broke[-1]["torn"] > 2 * split[-1]["torn"]
-    assert all(r["finite"] for r in broke + split)
+    # fraying: a weft particle a switched crossing (242 switched, 15.4 m of thread freed at
+    # the time of writing), and the freed thread only grows
+    f = frayed[-1]
+    assert f["frayed"] >= 100 and f["particles"] == 32 * 32 + f["frayed"]
+    assert f["yarn_free_length"] > 5.0
+    free = [r["yarn_free_length"] for r in frayed]
+    assert all(b >= a for a, b in zip(free, free[1:]))
+    assert all(r["finite"] for r in broke + split + frayed)
 
 
 def test_stable_step(ran):

@@ -25,7 +25,7 @@ from .stepping import SUBSTEP_CHOICES, advance_substeps, step_line
 KEYS = [("LMB", "grab and pull"), ("ctrl+LMB", "cut"), ("RMB", "orbit"),
         ("shift+RMB / MMB", "pan"), ("up / down", "zoom"), ("space", "pause"), ("n", "one frame"),
         ("r", "reset"), ("Tab / shift+Tab", "next / previous scene"), ("s", "strain colours"),
-        ("w", "wireframe"), ("p", "live plots"), ("h", "hide panel"), ("v", "record video"),
+        ("w", "wireframe"), ("y", "draw as yarns"), ("p", "live plots"), ("h", "hide panel"), ("v", "record video"),
         ("Esc", "quit")]
 # GGUI 1.7.4 reports letters, space, Tab, Return, BackSpace, Escape, the arrows and the
 # modifiers, but no digits, '+', '-', '=' or F-keys: scenes switch with Tab and the panel.
@@ -92,9 +92,7 @@ class App:
         sc = cloth.scene
         self.shown, self.shown_starts = cloth, self.session.starts
         cp = self.copies
-        self.frame = CompareFrame(cp) if cp else render.Frame(cloth)
-        self.renderer = render.GGUIRenderer(self.frame, self.args.width, self.args.height,
-                                            window=self.window)
+        self.fit_frame()
         self.camera = render.make_camera(sc)
         self.orbit = cam_mod.Orbit(*sc.camera)
         if cp:                              # back off until every copy fits
@@ -107,6 +105,19 @@ class App:
         self.cutting = False
         if self.unstable:                   # reset after a blow-up runs again
             self.unstable, self.paused = None, False
+
+    def fit_frame(self):
+        """A frame (and its renderer) for what is shown, with room for the yarns where a
+        cloth frays or is drawn as yarns (key y: made when it is first pressed)."""
+        cp = self.copies
+        self.frame = CompareFrame(cp) if cp else render.Frame(self.cloth)
+        self.renderer = render.GGUIRenderer(self.frame, self.args.width, self.args.height,
+                                            window=self.window)
+
+    def yarns_fit(self):
+        cloths = self.copies.cloths if self.copies else [self.cloth]
+        rooms = self.frame.yarns if self.copies else {0: self.frame.yarns} if self.frame.yarns else {}
+        return all(k in rooms for k, c in enumerate(cloths) if render.wants_yarns(c))
 
     # ---------------------------------------------------------------- input
     def aspect(self):
@@ -132,6 +143,8 @@ class App:
                 self.strain = not self.strain
             elif k == "w":
                 self.wire = not self.wire
+            elif k == "y":
+                s.apply("set", values={"draw_yarns": int(not s.cloth.params.draw_yarns)})
             elif k == "h":
                 self.panel = not self.panel
             elif k == "p":
@@ -278,6 +291,9 @@ class App:
             on = bool(sc.self_collision)    # compiled in or out: the switch builds a new cloth
             if gui.checkbox("self-collision (restarts)", on) != on:
                 changes["self_collision"] = int(not on)
+            fray = sc.tear_model == "fray"  # another tear model: a new cloth too
+            if gui.checkbox("fray into yarns (restarts)", fray) != fray and not sc.tethers:
+                changes["tear_model"] = "split" if fray else "fray"
             if changes:
                 if changes.get("tear_strain", sc.tear_strain) > 0 and not self.cloth.features.tearing:
                     changes.pop("tear_strain")
@@ -389,6 +405,8 @@ class App:
                         self.unstable = str(e)
                         self.paused = True
                 t1 = time.perf_counter()
+                if not self.yarns_fit():    # drawn as yarns (key y): room for the tubes
+                    self.fit_frame()
                 self.frame.update(self.strain)
                 self.orbit.apply(self.camera)
                 self.renderer.draw(self.camera, wireframe=self.wire)

@@ -198,18 +198,24 @@ class CompareFrame:
         for p in parts:
             static.append(p[3] + first)
             first += len(p[0])
-        self.vertex_count = first
         self.static_idx = np.concatenate(static).ravel().astype(np.int32)
-        self.triangle_count = sum(c.triangle_count for c in cloths) + len(self.static_idx) // 3
+        self.base_triangles = sum(c.triangle_count for c in cloths) + len(self.static_idx) // 3
+        # each copy's yarns (render.YarnSlot) after the static geometry, in rooms of their own
+        self.yarns, vb, tb = {}, first, self.base_triangles
+        for k, c in enumerate(cloths):
+            if render.wants_yarns(c):
+                self.yarns[k] = render.YarnSlot(c, vb, tb)
+                vb, tb = vb + self.yarns[k].v_room, tb + self.yarns[k].t_room
+        self.vertex_count, self.triangle_count = vb, self.base_triangles
         self.pos = ti.Vector.field(3, ti.f32, self.vertex_count)
         self.nrm = ti.Vector.field(3, ti.f32, self.vertex_count)
         self.col = ti.Vector.field(3, ti.f32, self.vertex_count)
-        self.idx = ti.field(ti.i32, max(1, 3 * self.triangle_count))
-        pad = np.zeros((n, 3), np.float32)
+        self.idx = ti.field(ti.i32, max(1, 3 * tb))
+        pad, room = np.zeros((n, 3), np.float32), np.zeros((vb - first, 3), np.float32)
         if parts:
-            self.pos.from_numpy(np.concatenate([pad] + [p[0] for p in parts]).astype(np.float32))
-            self.nrm.from_numpy(np.concatenate([pad] + [p[1] for p in parts]).astype(np.float32))
-            self.col.from_numpy(np.concatenate([pad] + [p[2] for p in parts]).astype(np.float32))
+            self.pos.from_numpy(np.concatenate([pad] + [p[0] for p in parts] + [room]).astype(np.float32))
+            self.nrm.from_numpy(np.concatenate([pad] + [p[1] for p in parts] + [room]).astype(np.float32))
+            self.col.from_numpy(np.concatenate([pad] + [p[2] for p in parts] + [room]).astype(np.float32))
         self.versions = None
         self.update_indices()
         self.update(frozen_too=True)        # a copy that blows up in its first frame shows its start
@@ -219,8 +225,12 @@ class CompareFrame:
         for c, b in zip(self.copies.cloths, self.base):
             tri, alive = render.cloth_triangles(c)
             idx.append(np.where(alive[:, None], tri, tri[:, :1]).ravel() + b)
-        self.idx.from_numpy(np.concatenate(idx + [self.static_idx]).astype(np.int32))
+        idx.append(self.static_idx)
+        idx.append(np.zeros(self.idx.shape[0] - sum(len(i) for i in idx), np.int32))  # yarns' room
+        self.idx.from_numpy(np.concatenate(idx).astype(np.int32))
         self.versions = [c.topology_version for c in self.copies.cloths]
+        for y in self.yarns.values():
+            y.key = None                # their indices went with it
 
     @ti.kernel
     def copy_cloth(self, base: ti.i32, n: ti.i32, off: ti.types.vector(3, ti.f32),
@@ -241,3 +251,13 @@ class CompareFrame:
             self.copy_cloth(self.base[k], c.live_particles[None],
                             ti.Vector(self.copies.offsets[k], ti.f32),
                             c.render_x, c.render_n, c.render_color)
+            if k in self.yarns:
+                self.yarns[k].update(self, self.copies.offsets[k])
+        # the yarn rooms up to the last one in use (an unused room's zeros draw nothing)
+        used = [y.tbase + y.triangles for y in self.yarns.values() if y.triangles]
+        self.triangle_count = max([self.base_triangles] + used)
+
+    @property
+    def drawn_vertices(self):
+        used = [y.vbase + y.vertices for y in self.yarns.values() if y.vertices]
+        return max([self.yarns[min(self.yarns)].vbase if self.yarns else self.vertex_count] + used)

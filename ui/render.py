@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import taichi as ti
 
-from . import geometry
+from . import geometry, yarns
 from . import ggui_fix  # noqa: F401  (ti.ui.Window without lavapipe's per-frame shader leak)
 
 # Taichi 1.7.4's SceneV2 hands the renderer raw pointers into numpy arrays it creates per
@@ -55,11 +55,77 @@ def light_position(scene):
     return (lx + 1.5, ly + 3.0, lz + 2.5)
 
 
+YARN_SAMPLES, YARN_SIDES = 3, 6     # curve points per segment and sides of a tube
+
+
+def wants_yarns(cloth):
+    """Does a frame make room for this cloth's yarns? Where it frays or is drawn as yarns now
+    (the room is every structural segment as a tube: 28 MB of vertices at 128 x 128, so the
+    app makes a new frame when its key `y` first asks for it: App.fit_frame)."""
+    sc = cloth.params
+    return bool(len(cloth.top.triangles) and (sc.tear_model == "fray" or sc.draw_yarns))
+
+
+class YarnSlot:
+    """One cloth's yarns (fraying's threads as tubes, ui/yarns.py) in a frame's fields: room for
+    every structural segment as a tube from vertex `vbase` and triangle `tbase` on; the mesh
+    rebuilt when the topology or the draw-as-yarns switch changed, the vertices every frame."""
+
+    def __init__(self, cloth, vbase, tbase):
+        self.cloth, self.vbase, self.tbase = cloth, vbase, tbase
+        segments = int((cloth.top.family == 0).sum())
+        self.v_room = segments * (YARN_SAMPLES + 1) * YARN_SIDES
+        self.t_room = segments * YARN_SAMPLES * YARN_SIDES * 2
+        self.mesh, self.key, self.chains = None, None, None
+        self.vertices = self.triangles = 0          # drawn now
+
+    def update(self, fr, offset=None):
+        c = self.cloth
+        whole = bool(c.params.draw_yarns)
+        key = (c.topology_version, whole)
+        if key != self.key:
+            self.key = key
+            chains, kinds = yarns.thread_chains(c.top, *c.yarn_segments(whole))
+            flat = (np.concatenate(chains) if chains else np.zeros(0, np.int64),
+                    np.array([len(ch) for ch in chains]), np.array(kinds))
+            # a binding's release or a sheet spring's tear leaves the threads as they were:
+            # the mesh stays, only its indices are written again (the frame's went with it)
+            if self.chains is None or any(len(a) != len(b) or (a != b).any()
+                                          for a, b in zip(flat, self.chains)):
+                self.chains = flat
+                self.mesh = yarns.YarnMesh(chains, kinds, np.array([yarns.WARP, yarns.WEFT]),
+                                           YARN_SAMPLES, YARN_SIDES)
+            m = self.mesh
+            self.vertices, self.triangles = m.vertex_count, len(m.triangles)
+            if m.vertex_count:
+                write_indices(fr.idx, np.ascontiguousarray(m.triangles.ravel() + self.vbase,
+                                                           dtype=np.int32), 3 * self.tbase)
+                write_vertices(fr.col, m.colors.astype(np.float32), self.vbase)
+        if self.mesh.vertex_count:
+            pos, nrm = self.mesh.vertices(c.positions(), 0.5 * c.params.yarn_gap)
+            if offset is not None:
+                pos += np.asarray(offset, np.float32)
+            write_vertices(fr.pos, pos, self.vbase)
+            write_vertices(fr.nrm, nrm, self.vbase)
+
+
+@ti.kernel
+def write_indices(idx: ti.template(), a: ti.types.ndarray(), at: ti.i32):
+    for k in range(a.shape[0]):
+        idx[at + k] = a[k]
+
+
+@ti.kernel
+def write_vertices(f: ti.template(), a: ti.types.ndarray(), at: ti.i32):
+    for k in range(a.shape[0]):
+        f[at + k] = ti.Vector([a[k, 0], a[k, 1], a[k, 2]])
+
+
 @ti.data_oriented
 class Frame:
     """What both renderers draw: one mesh of the cloth followed by the static geometry
-    (ground, colliders, pins), in float32 fields. One mesh a frame also keeps GGUI on the
-    software Vulkan driver from dropping meshes between draws."""
+    (ground, colliders, pins) and the yarns (YarnSlot), in float32 fields. One mesh a frame
+    also keeps GGUI on the software Vulkan driver from dropping meshes between draws."""
 
     def __init__(self, cloth):
         self.cloth = cloth
@@ -68,17 +134,20 @@ class Frame:
         self.light = light_position(sc)
         self.nc, self.tc = cloth.capacity, cloth.triangle_count
         ns, ts = (0, 0) if st is None else (len(st[0]), len(st[3]))
-        nv = self.nc + ns
+        self.yarns = YarnSlot(cloth, self.nc + ns, self.tc + ts) if wants_yarns(cloth) else None
+        yv, yt = (self.yarns.v_room, self.yarns.t_room) if self.yarns else (0, 0)
+        nv = self.nc + ns + yv
         self.vertex_count, self.triangle_count = nv, self.tc + ts
+        self.base_triangles = self.tc + ts
         self.pos = ti.Vector.field(3, ti.f32, nv)
         self.nrm = ti.Vector.field(3, ti.f32, nv)
         self.col = ti.Vector.field(3, ti.f32, nv)
-        self.idx = ti.field(ti.i32, max(1, 3 * self.triangle_count))
-        zeros = np.zeros((self.nc, 3), np.float32)
-        if st is not None:
-            self.pos.from_numpy(np.concatenate([zeros, st[0]]))
-            self.nrm.from_numpy(np.concatenate([zeros, st[1]]))
-            self.col.from_numpy(np.concatenate([zeros, st[2]]))
+        self.idx = ti.field(ti.i32, max(1, 3 * (self.triangle_count + yt)))
+        zeros, room = np.zeros((self.nc, 3), np.float32), np.zeros((yv, 3), np.float32)
+        if st is not None:      # (from_numpy wants the whole field: the yarns' room too)
+            self.pos.from_numpy(np.concatenate([zeros, st[0], room]))
+            self.nrm.from_numpy(np.concatenate([zeros, st[1], room]))
+            self.col.from_numpy(np.concatenate([zeros, st[2], room]))
         self.static_idx = None if st is None else (st[3] + self.nc).ravel().astype(np.int32)
         self.update_indices()
         self.version = cloth.topology_version
@@ -89,12 +158,21 @@ class Frame:
         tri, alive = cloth_triangles(self.cloth)
         cloth_idx = np.where(alive[:, None], tri, tri[:, :1]).ravel()
         parts = [cloth_idx] + ([self.static_idx] if self.static_idx is not None else [])
+        parts.append(np.zeros(self.idx.shape[0] - sum(len(p) for p in parts), np.int64))
         self.idx.from_numpy(np.concatenate(parts).astype(np.int32))
+        if self.yarns is not None:
+            self.yarns.key = None       # its indices went with it
 
     @ti.kernel
     def copy_cloth(self, n: ti.i32, x: ti.template(), nrm: ti.template(), col: ti.template()):
         for i in range(n):
             self.pos[i], self.nrm[i], self.col[i] = x[i], nrm[i], col[i]
+
+    @property
+    def drawn_vertices(self):
+        """Vertices in use: the cloth's, the static ones and the yarns' drawn now."""
+        y = self.yarns
+        return self.vertex_count - (y.v_room - y.vertices if y else 0)
 
     def update(self, strain_colors=False):
         c = self.cloth
@@ -104,6 +182,9 @@ class Frame:
         c.compute_normals()
         c.update_render(int(strain_colors), float(c.params.tear_strain or 0.3))
         self.copy_cloth(c.live_particles[None], c.render_x, c.render_n, c.render_color)
+        if self.yarns is not None:
+            self.yarns.update(self)
+            self.triangle_count = self.base_triangles + self.yarns.triangles
 
 
 def cloth_triangles(cloth):
@@ -132,7 +213,8 @@ class GGUIRenderer:
         s.ambient_light((AMBIENT,) * 3)
         s.point_light(fr.light, (LIGHT,) * 3)
         s.mesh(fr.pos, indices=fr.idx, normals=fr.nrm, per_vertex_color=fr.col, two_sided=True,
-               index_count=3 * fr.triangle_count, show_wireframe=wireframe)
+               vertex_count=fr.drawn_vertices, index_count=3 * fr.triangle_count,
+               show_wireframe=wireframe)
         self.canvas.scene(s)
 
     def render(self, camera):
@@ -221,7 +303,7 @@ class SoftwareRenderer:
         aspect = self.width / self.height
         vp = np.array(camera.get_view_matrix()) @ np.array(camera.get_projection_matrix(aspect))
         m = vp.T.astype(np.float32)
-        self.project(m, self.pos.shape[0])
+        self.project(m, fr.drawn_vertices)
         self.clear()
         self.raster(fr.triangle_count)
         self.shade(ti.Vector(fr.light, ti.f32))
