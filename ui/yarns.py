@@ -39,25 +39,34 @@ class YarnMesh:
     def __init__(self, chains, kinds, colors, samples=4, sides=6):
         self.samples, self.sides = samples, sides
         colors = np.asarray(colors, np.float32).reshape(2, 3)
-        ea, eb, e0, seg, smp, ring_colour = [], [], [], [], [], []
-        n_ext = n_seg = 0
-        for chain, kind in zip(chains, kinds):
-            c = np.asarray(chain, np.int64)
-            k = len(c)
-            assert k >= 2, "a chain needs two particles"
-            # the chain's points with a phantom at either end, each as 2 x[a] - x[b]: a == b for
-            # a particle, the reflections 2 p0 - p1 and 2 p_k-1 - p_k-2 for the phantoms
-            ea.append(np.concatenate([[c[0]], c, [c[-1]]]))
-            eb.append(np.concatenate([[c[1]], c, [c[-2]]]))
-            e0.append(n_ext + np.arange(k - 1))     # segment i's control points: e0 + 0..3
-            # rings along the chain: u = s / samples of each segment, then u = 1 of the last
-            seg.append(np.append(np.repeat(np.arange(k - 1), samples), k - 2) + n_seg)
-            smp.append(np.append(np.tile(np.arange(samples), k - 1), samples))
-            ring_colour.append(np.tile(colors[int(kind)], (len(seg[-1]), 1)))
-            n_ext += k + 2
-            n_seg += k - 1
-        self.ea, self.eb = _cat(ea), _cat(eb)
-        self.e0 = _cat(e0) + np.arange(4)[:, None]                # (4, segments)
+        # every chain at once (a loop over chains cost 30 us a chain, most of a rebuild)
+        c = _cat([np.asarray(ch, np.int64) for ch in chains])
+        k = np.array([len(ch) for ch in chains], np.int64)
+        assert (k >= 2).all(), "a chain needs two particles"
+        kinds = np.asarray(kinds, np.int64)
+        start = np.cumsum(k) - k                        # each chain's first particle in c
+        # the chain's points with a phantom at either end, each as 2 x[a] - x[b]: a == b for
+        # a particle, the reflections 2 p0 - p1 and 2 p_k-1 - p_k-2 for the phantoms
+        ext_start = np.cumsum(k + 2) - (k + 2)
+        mid = np.arange(len(c)) + np.repeat(ext_start + 1 - start, k)
+        self.ea = np.zeros(int((k + 2).sum()), np.int64)
+        self.ea[mid] = c
+        self.eb = self.ea.copy()
+        first, last = ext_start, ext_start + k + 1
+        self.ea[first], self.ea[last] = c[start], c[start + k - 1]
+        self.eb[first], self.eb[last] = c[start + 1], c[start + k - 2]
+        # segment i of a chain: control points e0 + 0..3 of its extended points
+        seg_start = np.cumsum(k - 1) - (k - 1)
+        n_seg = int((k - 1).sum())
+        e0 = np.repeat(ext_start, k - 1) + np.arange(n_seg) - np.repeat(seg_start, k - 1)
+        # rings along a chain: u = s / samples of each segment, then u = 1 of the last
+        R = (k - 1) * samples + 1
+        local = np.arange(int(R.sum())) - np.repeat(np.cumsum(R) - R, R)
+        seg_local = np.minimum(local // samples, np.repeat(k - 2, R))
+        smp = local - seg_local * samples
+        seg = seg_local + np.repeat(seg_start, R)
+        ring_colour = colors[np.repeat(kinds, R)] if len(kinds) else np.zeros((0, 3), np.float32)
+        self.e0 = e0 + np.arange(4)[:, None]                      # (4, segments)
         # the curve is sampled at u = 0, 1/samples, ..., 1 of every segment: U holds the powers
         # of u (rows 0..samples) and their derivatives (the next samples + 1 rows)
         # (a fifth column adds 1e-4 of the chord P3 - P0 to the derivative: invisible, but it
@@ -66,8 +75,7 @@ class YarnMesh:
         e = np.arange(4)
         self.U = np.block([[u ** e, 0 * u], [e * u ** np.maximum(e - 1, 0), 1e-4 + 0 * u]]
                           ).astype(np.float32)
-        smp = _cat(smp)
-        self.order = smp * n_seg + _cat(seg)                  # ring -> column of U K
+        self.order = smp * n_seg + seg                        # ring -> column of U K
         self.rings = n = len(self.order)
         self.vertex_count = n * sides
         self.first = np.append(True, smp[:-1] == samples)[:n]   # a chain's first ring
@@ -79,7 +87,7 @@ class YarnMesh:
         a, b = j * n + r, (j + 1) % sides * n + r
         self.triangles = np.stack([a, b, a + 1, b, b + 1, a + 1], -1).reshape(-1, 3).astype(
             np.int32)
-        self.colors = np.tile(_cat(ring_colour, (0, 3), np.float32), (sides, 1))
+        self.colors = np.tile(ring_colour.astype(np.float32), (sides, 1))
         th = 2 * np.pi * np.arange(sides) / sides
         self.cos = np.cos(th).astype(np.float32)[:, None, None]
         self.sin = np.sin(th).astype(np.float32)[:, None, None]
