@@ -331,8 +331,12 @@ class Cloth:
         """For the springs as built: their ends now and which to draw as yarns: fraying's
         yarns (tear_model=fray), or every live one where the whole cloth is drawn as yarns."""
         S0 = len(self.top.springs)
-        a, b, _, _, alive = self.springs()
-        a, b, alive = a[:S0], b[:S0], alive[:S0]
+        t = self.tearing
+        if t is not None and hasattr(t, "ends"):    # its numpy mirrors: no copy from the fields
+            a, b, alive = t.ends[:S0, 0], t.ends[:S0, 1], t.alive[:S0]
+        else:
+            a, b, _, _, alive = self.springs()
+            a, b, alive = a[:S0], b[:S0], alive[:S0]
         if whole:
             return a, b, alive
         kind = getattr(self.tearing, "kind", None)

@@ -105,5 +105,8 @@ def test_the_window_bench_times_a_scene_in_the_window_and_in_the_benchmark():
     assert m, r.stdout
     w1, b1, r1, w2, b2, r2, ratio = map(float, m.groups())
     assert min(w1, b1, w2, b2) > 0
-    assert r1 == pytest.approx(w1 / b1, abs=0.02) and r2 == pytest.approx(w2 / b2, abs=0.02)
+    # (the times are printed to 0.01 ms: a 0.17 ms frame's rounding moves its ratio by 3 %)
+    def off(w, b):
+        return (w / b) * (0.005 / w + 0.005 / b) + 0.006
+    assert r1 == pytest.approx(w1 / b1, abs=off(w1, b1)) and r2 == pytest.approx(w2 / b2, abs=off(w2, b2))
     assert ratio == pytest.approx((r1 + r2) / 2, abs=0.01)      # the median of two
