@@ -11,6 +11,11 @@ import taichi as ti
 BIND_SHARE = 0.25
 
 
+def family_stiffness(sc):
+    """Each spring family's stiffness parameter (model.Family order)."""
+    return (sc.ks, sc.ks_shear, sc.ks_bend, BIND_SHARE * sc.ks)
+
+
 @ti.data_oriented
 class LiveParams:
     def __init__(self, real, g):
@@ -31,7 +36,7 @@ class LiveParams:
     def set(self, sc):
         """Copy a scene's live values into the fields (no recompilation)."""
         self.scene = sc
-        self.k_family[None] = (sc.ks, sc.ks_shear, sc.ks_bend, BIND_SHARE * sc.ks)
+        self.k_family[None] = family_stiffness(sc)
         self.kd[None] = sc.kd
         self.drag[None] = sc.drag
         self.gravity[None] = (0.0, -sc.gravity, 0.0)

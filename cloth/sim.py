@@ -20,11 +20,12 @@ from . import grid as grid_mod
 from . import solvers, tearing
 from .fields import FieldGroup, group_of
 from .hand import Hand
-from .model import Features, Model
-from .params import BIND_SHARE, LiveParams
+from .model import Family, Features, Model
+from .params import LiveParams, family_stiffness
 from .passes import SPEED_LIMIT, Physics
 from .physics import stiffness_np
 from .state import State
+from .tearing.fray import YARN
 from .views import Views
 
 NO_PARTICLE = -1
@@ -339,8 +340,8 @@ class Cloth:
             a, b, alive = a[:S0], b[:S0], alive[:S0]
         if whole:
             return a, b, alive
-        kind = getattr(self.tearing, "kind", None)
-        return a, b, (alive & (kind[:S0] == 1)) if kind is not None else np.zeros(S0, bool)
+        kind = getattr(t, "kind", None)             # fraying's: draw its yarns
+        return a, b, (alive & (kind[:S0] == YARN)) if kind is not None else np.zeros(S0, bool)
 
     def spring_strains(self, families=(0, 1, 2)):
         x = self.positions().astype(np.float64)
@@ -376,12 +377,11 @@ class Cloth:
         v = self.velocities().astype(np.float64)
         m = self.model.m.to_numpy()[: len(x)].astype(np.float64)
         a, b, L, fam, alive = self.springs()
-        ks = stiffness_np((sc.ks, sc.ks_shear, sc.ks_bend, BIND_SHARE * sc.ks), fam, L,
-                         self.features.membrane)
+        ks = stiffness_np(family_stiffness(sc), fam, L, self.features.membrane)
         ks = ks * self.model.shares()
         length = np.linalg.norm(x[a] - x[b], axis=1)
         strain = np.where(alive, length / np.maximum(L, 1e-12) - 1.0, 0.0)
-        stretch = alive & (fam != 3)        # a fraying binding's stretch is not strain
+        stretch = alive & (fam != Family.BIND)      # a fraying binding's stretch is not strain
         acts = alive & ~(self.features.membrane & (fam == 2) & (length > L))   # bend springs only push
         elastic = 0.5 * np.sum(np.where(acts, ks * (length - L) ** 2, 0.0))
         finite = bool(np.isfinite(x).all() and np.isfinite(v).all())

@@ -116,8 +116,7 @@ class App:
 
     def yarns_fit(self):
         cloths = self.copies.cloths if self.copies else [self.cloth]
-        rooms = self.frame.yarns if self.copies else {0: self.frame.yarns} if self.frame.yarns else {}
-        return all(k in rooms for k, c in enumerate(cloths) if render.wants_yarns(c))
+        return all(k in self.frame.rooms for k, c in enumerate(cloths) if render.wants_yarns(c))
 
     # ---------------------------------------------------------------- input
     def aspect(self):

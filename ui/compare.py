@@ -201,6 +201,7 @@ class CompareFrame:
         self.static_idx = np.concatenate(static).ravel().astype(np.int32)
         self.base_triangles = sum(c.triangle_count for c in cloths) + len(self.static_idx) // 3
         # each copy's yarns (render.YarnSlot) after the static geometry, in rooms of their own
+        self.static_end = first
         self.yarns, vb, tb = {}, first, self.base_triangles
         for k, c in enumerate(cloths):
             if render.wants_yarns(c):
@@ -257,7 +258,9 @@ class CompareFrame:
         used = [y.tbase + y.triangles for y in self.yarns.values() if y.triangles]
         self.triangle_count = max([self.base_triangles] + used)
 
+    rooms = property(lambda self: self.yarns)
+
     @property
     def drawn_vertices(self):
-        used = [y.vbase + y.vertices for y in self.yarns.values() if y.vertices]
-        return max([self.yarns[min(self.yarns)].vbase if self.yarns else self.vertex_count] + used)
+        """Vertices in use: the cloths', the static ones, the yarn rooms up to the last drawn."""
+        return max([self.static_end] + [y.vbase + y.vertices for y in self.yarns.values() if y.vertices])

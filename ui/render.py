@@ -172,7 +172,12 @@ class Frame:
     def drawn_vertices(self):
         """Vertices in use: the cloth's, the static ones and the yarns' drawn now."""
         y = self.yarns
-        return self.vertex_count - (y.v_room - y.vertices if y else 0)
+        return y.vbase + y.vertices if y else self.vertex_count
+
+    @property
+    def rooms(self):
+        """The yarn rooms by copy (one cloth here: copy 0), as CompareFrame.yarns."""
+        return {0: self.yarns} if self.yarns else {}
 
     def update(self, strain_colors=False):
         c = self.cloth

@@ -60,19 +60,15 @@ class YarnFray(VertexSplit):
         self.weft = np.full(P, -1, np.int64)    # its weft particle
         self.crossing = np.arange(P)            # the crossing a particle belongs to
         self.free = np.zeros(P, bool)           # its binding has released
-        self.binding = np.full(P, -1, np.int64)
         self.triangle_alive = np.ones(len(top.triangles), bool)
         self.moved_ids, self.moved_x = [], []
         self.detached = set()
         self.frayed = 0
-        self.yarn_breaks = 0
         # each spring's grid direction as built: (di, dj) of its ends; a weft spring has di = 0
         a, b = top.springs[:, 0], top.springs[:, 1]
         self.weft_dir = np.zeros(S, bool)
         self.weft_dir[: len(a)] = (a // n) == (b // n)
-        super().reset()
-        self.limit[:] = 0
-        self.tear_at.fill(0)
+        super().reset()                 # (its write_fields writes the zero limits too)
         # compiled now, not in the frame of the first switch (~0.4 s each)
         self._write_limits(np.full(1, -1, np.int32), np.zeros(1, self.model.np_real))
         self.state.set_positions([0], self.state.x.to_numpy()[:1])
@@ -151,19 +147,20 @@ class YarnFray(VertexSplit):
                       detached=set(self.detached))
 
     # ------------------------------------------------------------ the switch (eq. 11)
+    def around(self, s, r):
+        """The crossings within r grid steps (Chebyshev) of spring s's ends, in order."""
+        n = self.model.n
+        i, j = np.divmod(self.crossing[self.ends[s]], n)
+        d = np.arange(-r, r + 1)
+        ii, jj = (i[:, None, None] + d[:, None]), (j[:, None, None] + d[None, :])
+        ii, jj = np.broadcast_arrays(ii, jj)
+        ok = (ii >= 0) & (ii < n) & (jj >= 0) & (jj < n)
+        return np.unique(ii[ok] * n + jj[ok]).tolist()
+
     def switch_around(self, s, x):
         """Every crossing within fray_radius of spring s's ends to layer 2; True if any did."""
-        n, r = self.model.n, self.params.scene.fray_radius
-        ends = {int(self.crossing[e]) for e in self.ends[s]}
-        near = set()
-        for p in ends:
-            i, j = divmod(p, n)
-            for di in range(-r, r + 1):
-                for dj in range(-r, r + 1):
-                    if 0 <= i + di < n and 0 <= j + dj < n:
-                        near.add((i + di) * n + j + dj)
         done = 0
-        for p in sorted(near):
+        for p in self.around(s, self.params.scene.fray_radius):
             done += self.switch(p, x)
         return done > 0
 
@@ -222,7 +219,7 @@ class YarnFray(VertexSplit):
         self.add(self.adj, p, 2 * d)
         self.add(self.adj, q, 2 * d + 1)
         self.set_kind(d, BINDING, sc.bind_strain)
-        self.converted[p], self.weft[p], self.crossing[q], self.binding[p] = True, q, p, d
+        self.converted[p], self.weft[p], self.crossing[q] = True, q, p
         self.frayed += 1
         return True
 
@@ -253,31 +250,22 @@ class YarnFray(VertexSplit):
         """A yarn segment past yarn_break_strain breaks; the sheet springs of the unswitched
         crossings next to its ends then tear more readily (fray_ease)."""
         self.cut(s)
-        self.breaks += 1
-        self.yarn_breaks += 1
+        self.breaks += 1                # (torn: in fraying, the yarns broken)
         # the thread's bending across the break goes with it (split's rule for bend springs:
         # one lives while a structural pair joins its ends through a middle particle)
         rows = self.adj[self.ends[s].astype(np.int64)]
         around = np.unique(rows[rows >= 0] >> 1)
         for t in self.invalid(around[self.family[around] == Family.BEND]):
             self.cut(t)
-        n = self.model.n
         ease = self.params.scene.fray_ease * self.params.scene.tear_strain
-        for e in self.ends[s]:
-            i, j = divmod(int(self.crossing[e]), n)
-            for di in (-1, 0, 1):
-                for dj in (-1, 0, 1):
-                    if not (0 <= i + di < n and 0 <= j + dj < n):
-                        continue
-                    r = (i + di) * n + j + dj
-                    if self.converted[r]:
-                        continue
-                    row = self.adj[r][self.adj[r] >= 0] >> 1
-                    for t in row.tolist():
-                        if (self.alive[t] and self.kind[t] == SHEET and self.family[t] < Family.BEND
-                                and self.limit[t] == 0):
-                            self.set_kind(t, SHEET, ease)
-                            self.detached.add(t)
+        sheet = [r for r in self.around(s, 1) if not self.converted[r]]
+        rows = self.adj[np.asarray(sheet, np.int64)]
+        t = np.unique(rows[rows >= 0] >> 1)
+        t = t[self.alive[t] & (self.kind[t] == SHEET) & (self.family[t] < Family.BEND)
+              & (self.limit[t] == 0)]
+        for u in t.tolist():
+            self.set_kind(u, SHEET, ease)
+        self.detached.update(t.tolist())
 
     # ------------------------------------------------------------ back to the fields
     def write_changes(self):
@@ -288,8 +276,7 @@ class YarnFray(VertexSplit):
 
     def write_fields(self):
         super().write_fields()
-        if hasattr(self, "limit"):
-            self.tear_at.from_numpy(self.limit.astype(self.model.np_real))
+        self.tear_at.from_numpy(self.limit.astype(self.model.np_real))
 
     @ti.kernel
     def _write_limits(self, s: ti.types.ndarray(), limit: ti.types.ndarray()):
@@ -297,9 +284,6 @@ class YarnFray(VertexSplit):
         for k in range(s.shape[0]):
             if s[k] >= 0:
                 self.tear_at[s[k]] = limit[k]
-
-    def share(self, springs):
-        return self.edge_share[np.asarray(springs, np.int64)]
 
     # ------------------------------------------------------------ what others read
     def stats(self):
