@@ -23,20 +23,38 @@ FRAMES = 24
 TIMING = ("sim_ms", "render_ms")
 
 
-def machine():
-    """The CPU features LLVM's code follows, as one line ("x86_64 avx2 fma", say)."""
-    import platform
-    flags = set()
+def cpu_info():
+    """/proc/cpuinfo's first processor as {key: value} (empty where there is none)."""
+    info = {}
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
-                if line.startswith(("flags", "Features")):
-                    flags = set(line.split(":", 1)[1].split())
+                if not line.strip():
                     break
+                k, _, v = line.partition(":")
+                info[k.strip()] = v.strip()
     except OSError:
         pass
+    return info
+
+
+def machine(vendor=True):
+    """The CPU LLVM's code follows, as one line ("x86_64 AuthenticAMD/25 avx2 fma", say): the
+    vendor and family (LLVM tunes for the host's chip: an AMD and an Intel CPU with the same
+    vector instructions round differently) and the vector features. vendor=False: the older
+    key without them, which rows recorded before it are filed under."""
+    import platform
+    info = cpu_info()
+    flags = set((info.get("flags") or info.get("Features") or "").split())
     wanted = ("avx512f", "avx2", "fma", "sse4_2", "asimd", "sve")
-    return " ".join([platform.machine()] + [w for w in wanted if w in flags])
+    chip = [f"{info['vendor_id']}/{info.get('cpu family', '?')}"] if vendor and "vendor_id" in info else []
+    return " ".join([platform.machine()] + chip + [w for w in wanted if w in flags])
+
+
+def rows_here(every=None):
+    """This CPU's rows: under its own key, else under the older key without the vendor."""
+    every = load() if every is None else every
+    return every.get(machine(), every.get(machine(vendor=False)))
 
 
 def cases():

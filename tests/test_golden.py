@@ -3,7 +3,7 @@ import pytest
 
 import golden
 
-RECORDED = golden.load().get(golden.machine())
+RECORDED = golden.rows_here()
 CASES = {name: (sc, frames) for name, sc, frames in golden.cases()}
 
 
