@@ -50,6 +50,9 @@ def window_pixel(scene, point, w, h):
     return int((x + 1) / 2 * w), int((1 - y) / 2 * h)
 
 
+STARTUP_S = 420
+
+
 def launch(display, stats, *args, rows=10):
     """Start the app under Xvfb writing --stats; once it has written `rows` rows:
     (process, env, window id). Skips where GGUI finds no Vulkan driver."""
@@ -57,7 +60,9 @@ def launch(display, stats, *args, rows=10):
     p = subprocess.Popen([sys.executable, os.path.join(ROOT, "main.py"), "--stats", str(stats),
                           *args], env=env, cwd=ROOT,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
+    # a cold kernel cache: the window's kernels take about 3 minutes to compile on two cores,
+    # and an app killed before its first frame never writes them to the cache
+    deadline = time.time() + STARTUP_S
     while time.time() < deadline and len(lines(stats)) < rows and p.poll() is None:
         time.sleep(0.3)
     if p.poll() is not None:

@@ -13,7 +13,7 @@ import pytest
 
 import scenes
 from conftest import ROOT
-from test_app import display, lines, pytestmark, window_pixel  # noqa: F401  (fixture, skip mark)
+from test_app import STARTUP_S, display, lines, pytestmark, window_pixel  # noqa: F401  (fixture, skip mark)
 
 W, H = 640, 480
 
@@ -27,7 +27,7 @@ class App:
                                    "--record-input", str(self.rec), *args],
                                   env=self.env, cwd=ROOT, stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True)
-        self.wait_rows(first)
+        self.wait_rows(first)                   # (test_app.py: a cold kernel cache)
         self.wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"],
                                   env=self.env, capture_output=True, text=True,
                                   timeout=30).stdout.split()[0]
@@ -35,7 +35,7 @@ class App:
     def rows(self):
         return lines(self.stats)
 
-    def wait_rows(self, n, timeout=120, since=0):
+    def wait_rows(self, n, timeout=STARTUP_S, since=0):     # a scene can compile on arrival
         deadline = time.time() + timeout
         while time.time() < deadline and len(self.rows()) < since + n and self.p.poll() is None:
             time.sleep(0.3)
