@@ -9,8 +9,9 @@ physics keeps these rows bit for bit; a change of the physics re-records them on
                                     are dropped, and the test skips them there until recorded
 
 Float32 rounding follows the CPU's vector instructions (LLVM compiles for the host), so the file
-keeps one set of rows per kind of CPU (keyed by `machine()`); recording replaces only this CPU's
-set. A CPU with no set of its own skips the golden test with that reason.
+keeps one set of rows per kind of CPU (keyed by `machine()`, or for rows recorded before the key
+had the vendor, by `machine(vendor=False)`: `rows_here()` reads either); recording replaces only
+this CPU's set. A CPU with neither skips the golden test with that reason.
 """
 import dataclasses
 import json
@@ -112,7 +113,8 @@ def record(only_new=False, prefixes=()):
     from cloth.runtime import init
     init("cpu")
     every = load()
-    mine = every.get(machine(), {}) if only_new or prefixes else {}
+    # the set this CPU reads (its own, or the older key's), filed under its own key
+    mine = dict(rows_here(every) or {}) if only_new or prefixes else {}
     for name, sc, frames in cases():
         again = any(name.startswith(p) for p in prefixes)
         was = mine.get(name)
