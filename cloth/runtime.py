@@ -81,3 +81,114 @@ def _has_cuda_driver():
         return True
     except OSError:
         return False
+
+
+class Launcher:
+    """A class kernel called through its compiled form: Taichi 1.7's own call re-reads the
+    template key, the compile cache and every argument's type in Python on each launch (about
+    90 us warm here; 400 us on a cold cache, as after a window's render), which is most of a
+    frame's overhead on a small cloth whose whole frame is one serial kernel (`hanging`: 0.47
+    ms of kernel). The first call for each set of template values goes through Taichi (it
+    compiles and checks the arguments); later ones reuse that call's launch context, set the
+    arguments that changed and launch (about 10 us warm, 90 us cold). Plain int, float and
+    vector arguments only; for anything else, another Taichi, or after the program was
+    re-initialised, it is Taichi's own call."""
+
+    def __init__(self, obj, name):
+        self.bound = getattr(obj, name)
+        self.obj, self.cache, self.plan = obj, {}, None
+        self.fast = 0                               # launches that went the short way
+        kernel = getattr(getattr(type(obj), name), "_primal", None)
+        if kernel is None or tuple(ti.__version__[:2]) != (1, 7):
+            return
+        plan, slot = [], 0
+        for a in kernel.arguments[1:]:              # [0]: the owning object (a template)
+            p = _setter(a.annotation, slot)
+            if p is None:
+                return
+            plan.append(p)
+            slot += p is not _TEMPLATE
+        ret = kernel.return_type
+        if ret and (len(ret) != 1 or ret[0] not in _INTS):
+            return
+        self.kernel, self.plan, self.returns = kernel, plan, bool(ret)
+        self.templates = [i for i, p in enumerate(plan) if p is _TEMPLATE]
+        self.values = [(i, p) for i, p in enumerate(plan) if p is not _TEMPLATE]
+
+    def __call__(self, *args):
+        if self.plan is None:
+            return self.bound(*args)
+        prog = ti.lang.impl.get_runtime().prog
+        key = tuple(args[i] for i in self.templates)
+        hit = self.cache.get(key)
+        if hit is None or hit.prog is not prog:
+            r = self.bound(*args)                   # compiles; Taichi checks the arguments
+            self.cache[key] = _Compiled(prog, self.kernel, self.obj, args, len(self.plan))
+            return r
+        ctx, last = hit.ctx, hit.last
+        for i, p in self.values:
+            v = p.value(args[i])
+            if v != last[i]:
+                p(ctx, v)
+                last[i] = v
+        prog.launch_kernel(hit.compiled, ctx)
+        self.fast += 1
+        if self.returns:
+            if hit.sync:
+                prog.synchronize()
+            return ctx.get_struct_ret_int((0,))
+        return None
+
+
+class _Compiled:
+    """One specialisation of a kernel: its compiled data, a launch context kept across calls
+    (its argument buffer keeps what was set) and the values set in it."""
+
+    def __init__(self, prog, kernel, obj, args, count):
+        t_kernel = kernel.compiled_kernels[kernel.ensure_compiled(obj, *args)]
+        self.prog, self.ctx = prog, t_kernel.make_launch_context()
+        self.compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
+        self.last = [None] * count
+        self.sync = ti.lang.impl.current_cfg().arch != ti.x64   # a device's return value
+
+
+_TEMPLATE = object()
+_INTS = (ti.i32, ti.i64)
+
+
+class _Arg:
+    """How one argument goes into a launch context (Kernel.launch_kernel's recursive_set_args,
+    for these types): value(v) is what is compared with the last call's."""
+
+    def __init__(self, slot, kind, n=0):
+        self.slot, self.kind, self.idx = (slot,), kind, [(slot, k) for k in range(n)]
+
+    def value(self, v):
+        if self.kind == "int":
+            return int(v)
+        if self.kind == "float":
+            return float(v)
+        return tuple(float(x) for x in v)
+
+    def __call__(self, ctx, v):
+        if self.kind == "int":
+            ctx.set_arg_int(self.slot, v)
+        elif self.kind == "float":
+            ctx.set_arg_float(self.slot, v)
+        else:
+            for i, x in zip(self.idx, v):
+                ctx.set_struct_arg_float(i, x)
+
+
+def _setter(anno, slot):
+    """The _Arg for an annotation, _TEMPLATE, or None for a type this does not handle."""
+    from taichi.lang.matrix import VectorType
+    if isinstance(anno, ti.template):
+        return _TEMPLATE
+    if anno in _INTS:
+        return _Arg(slot, "int")
+    if anno in (ti.f32, ti.f64):
+        return _Arg(slot, "float")
+    if isinstance(anno, VectorType) and anno.dtype in (ti.f32, ti.f64):
+        return _Arg(slot, "vector", anno.n)
+    return None

@@ -204,3 +204,57 @@ def test_after_a_tear_the_lanes_refresh_what_a_whole_gather_would(integrator, n)
     bad = [(k, [f for f, ok in zip(fields, same) if not ok]) for k, same in events if not all(same)]
     assert bad == [], f"{len(bad)} of {len(events)} events differ: {bad[:3]}"
     assert mesh_problems(c) == []
+
+
+def test_a_frame_launched_through_its_compiled_form_is_taichis_call():
+    # the lanes launch a frame through runtime.Launcher (its launch context kept, only the
+    # arguments that changed set again): on the scripted rip (the hand's vectors change each
+    # frame, a tear restarts the frame at a later substep) the state must be the same bits
+    # as through Taichi's own call
+    sc = small_tear()
+    a, b = Cloth(sc), Cloth(sc)
+    b.solver.lanes.launch_frame = b.solver.lanes.frame
+    da, db = DragScript(a, sc.drags), DragScript(b, sc.drags)
+    for _ in range(70):
+        for c, d in ((a, da), (b, db)):
+            d.before_frame()
+            c.step()
+        assert np.array_equal(a.positions(), b.positions())
+    assert a.solver.lanes.launch_frame.fast > 50
+    assert a.stats()["torn"] == b.stats()["torn"] > 10
+    assert np.array_equal(a.velocities(), b.velocities())
+
+
+@ti.data_oriented
+class _Sums:
+    def __init__(self):
+        self.out = ti.field(ti.f64, ())
+
+    @ti.kernel
+    def total(self, k: ti.i32, h: ti.f64, v: ti.types.vector(3, ti.f64), twice: ti.template()) -> ti.i32:
+        t = ti.cast(k, ti.f64) + h + v[0] * 10.0 + v[1] * 100.0 + v[2] * 1000.0
+        if ti.static(twice):
+            t *= 2.0
+        self.out[None] = t
+        return k * 3
+
+    @ti.kernel
+    def fill(self, a: ti.types.ndarray()):
+        self.out[None] = a[0]
+
+
+def test_the_launcher_sets_what_changed_and_keys_on_template_values():
+    from cloth.runtime import Launcher
+    s = _Sums()
+    f = Launcher(s, "total")
+    for k, h, v, twice in [(1, 0.5, (1, 2, 3), False), (1, 0.5, (1, 2, 3), False),
+                           (2, 0.5, (1, 2, 3), False), (2, 0.25, (1, 2, 3), False),
+                           (2, 0.25, np.array([3.0, 2, 1]), False), (2, 0.25, (3, 2, 1), True),
+                           (1, 0.5, (1, 2, 3), False), (1, 0.5, (1, 2, 4), True)]:
+        assert f(k, h, v, twice) == 3 * k
+        assert s.out[None] == (k + h + v[0] * 10 + v[1] * 100 + v[2] * 1000) * (2 if twice else 1)
+    assert f.fast == 6 and len(f.cache) == 2        # the first call of each `twice` was Taichi's
+    g = Launcher(s, "fill")                         # an ndarray: Taichi's own call each time
+    g(np.array([7.0]))
+    g(np.array([8.0]))
+    assert g.plan is None and g.fast == 0 and s.out[None] == 8.0

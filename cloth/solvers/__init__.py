@@ -7,6 +7,7 @@ constraint passes of cloth/passes.py), and optionally `step_frame(substeps)` (a 
 one go, where a fast path exists, returning its blow-up check; None where it has none), `notify_model_changed(change)` (a tear changed the
 topology) and `restart()` (the state was replaced: drop any history).
 """
+import functools
 import importlib
 import math
 from dataclasses import dataclass
@@ -64,6 +65,7 @@ def tears_on_force(scene):
     return SOLVERS[scene.integrator].tears_on_force and scene.tear_force > 0
 
 
+@functools.cache        # read every frame (Cloth.solver)
 def solver_class(name):
     s = SOLVERS[name]
     return getattr(importlib.import_module(f"{__name__}.{s.module}"), s.cls)

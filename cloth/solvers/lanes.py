@@ -63,7 +63,7 @@ from ..passes import NONE_BAD, blown_up, first_bad
 from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
                        sphere_contact, spring_coefficient, spring_stiffness, tether_bound,
                        wind_coefficient, xpbd_dlambda)
-from ..runtime import own_attributes_first
+from ..runtime import Launcher, own_attributes_first
 from ..selfcollision import SPEED as SELF_SPEED
 from ..tearing.base import Change
 
@@ -126,6 +126,8 @@ class Lanes:
         self.model, self.state, self.params = physics.model, physics.state, physics.params
         self.hand = physics.hand
         f = self.features = physics.features
+        # a frame of a small cloth is one launch: Taichi's per-call Python was most of it
+        self.launch_frame, self.launch_substep = Launcher(self, "frame"), Launcher(self, "one_substep")
         m = self.model
         n, W = m.n, width
         # chunk colours agree across lanes when R is a multiple of their period: 2 for the
@@ -460,13 +462,12 @@ class Lanes:
         tear candidates wait (its state in buffer (s + 1) % 2), or a negative number at the
         frame's end: -1 (parallel substeps), or the serial frame's scatter check encoded as
         -2 - bad (so -1: nothing bad)."""
-        a, b = hand if hand is not None else _NO_HAND
-        a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+        a, b = (np.asarray(e, np.float64) for e in hand) if hand is not None else _NO_HAND
         moving = int(hand is not None)
         if self.serial:
-            return self.frame(start, substeps, a, b, moving, wind, sweeps, tear, iters > 1, iters)
+            return self.launch_frame(start, substeps, a, b, moving, wind, sweeps, tear, iters > 1, iters)
         for s in range(start, substeps):
-            if self.one_substep(s, substeps, a, b, moving, wind, sweeps, tear, iters):
+            if self.launch_substep(s, substeps, a, b, moving, wind, sweeps, tear, iters):
                 return s
         return -1
 
