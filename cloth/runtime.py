@@ -91,15 +91,17 @@ class Launcher:
     ms of kernel). The first call for each set of template values goes through Taichi (it
     compiles and checks the arguments); later ones reuse that call's launch context, set the
     arguments that changed and launch (about 10 us warm, 90 us cold). Plain int, float and
-    vector arguments only; for anything else, another Taichi, or after the program was
-    re-initialised, it is Taichi's own call."""
+    vector arguments only, on the CPU backend (where it is tested; no GPU was lent to try a
+    device's asynchronous launches); for anything else, another Taichi, or after the program
+    was re-initialised, it is Taichi's own call."""
 
     def __init__(self, obj, name):
         self.bound = getattr(obj, name)
         self.obj, self.cache, self.plan = obj, {}, None
         self.fast = 0                               # launches that went the short way
         kernel = getattr(getattr(type(obj), name), "_primal", None)
-        if kernel is None or tuple(ti.__version__[:2]) != (1, 7):
+        if (kernel is None or tuple(ti.__version__[:2]) != (1, 7)
+                or ti.lang.impl.current_cfg().arch != ti.x64):
             return
         plan, slot = [], 0
         for a in kernel.arguments[1:]:              # [0]: the owning object (a template)
@@ -133,11 +135,7 @@ class Launcher:
                 last[i] = v
         prog.launch_kernel(hit.compiled, ctx)
         self.fast += 1
-        if self.returns:
-            if hit.sync:
-                prog.synchronize()
-            return ctx.get_struct_ret_int((0,))
-        return None
+        return ctx.get_struct_ret_int((0,)) if self.returns else None
 
 
 class _Compiled:
@@ -149,7 +147,6 @@ class _Compiled:
         self.prog, self.ctx = prog, t_kernel.make_launch_context()
         self.compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
         self.last = [None] * count
-        self.sync = ti.lang.impl.current_cfg().arch != ti.x64   # a device's return value
 
 
 _TEMPLATE = object()
