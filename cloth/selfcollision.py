@@ -12,11 +12,14 @@ Split copies sit on their parent's rest position (rest distance 0), so they neve
 
 Neighbour lists come from a spatial hash rebuilt when a particle has moved more than
 (r - T) / 2 since the last rebuild (and after a tear), so no pair that was beyond the search
-radius r = RADIUS T comes within T unlisted: cells of size 2 r (the 2 x 2 x 2 around a
-particle's nearest cell corner hold its sphere of radius r), a counting
-sort into one flat array (counts by atomics, the scan and the fill serial, so each cell lists
-its particles in index order), and each particle's list sorted by index. The lists, and so the
-motion, do not depend on the cell size (any cell at least 2 r). A particle with a neighbour
+radius r = RADIUS T comes within T unlisted: cells of size r (the 3 x 3 x 3 around a
+particle's cell hold its sphere of radius r), a counting sort into one flat array (counts by
+atomics, the scan and the fill serial) with each bucket then sorted by cell and index, so that
+a cell's particles lie together; the search visits each pair of neighbouring cells once (a
+cell and the 13 of its 26 neighbours that come after it), testing every pair of their
+particles, and each particle's list is sorted by index at the end. The lists, and so the
+motion, do not depend on the cell size (any cell at least r) or on the order of the search. A
+particle with a neighbour
 listed leaves each substep at most SPEED T / h fast (its velocity limited after the
 projection), so it does not pass through a layer between two substeps; the others keep their
 speed, so a blow-up far from any other layer is still reported, not hidden under the limit. A
@@ -31,7 +34,7 @@ RADIUS = 2.0            # the search radius over the thickness
 SPEED = 0.25            # speed limit: SPEED * thickness a substep
 REST_FACTOR = 1.5       # pairs this close (x thickness) in the rest pose never collide,
 BEND_REACH = 2.05       # nor pairs this close (x the grid spacing): a bend spring's two ends
-CELL_FACTOR = 1.0       # the hash's cell over the search diameter (any >= 1: the same answer)
+CELL_FACTOR = 1.0       # the hash's cell over the search radius (any >= 1: the same answer)
 
 
 @ti.data_oriented
@@ -44,7 +47,7 @@ class SelfCollision:
         self.radius = RADIUS * self.thickness
         # the rest distance at and under which a pair never collides
         self.near = max(REST_FACTOR * self.thickness, BEND_REACH * model.scene.spacing)
-        self.cell = 2.0 * self.radius * max(CELL_FACTOR, 1.0)    # a search diameter at least
+        self.cell = self.radius * max(CELL_FACTOR, 1.0)    # the search radius at least
         self.table = 1 << int(np.ceil(np.log2(max(2 * P, 2))))
         # rest positions: a split copy inherits its parent's (a kept per-particle field)
         self.rest = state.keep_per_particle(g.vector(3, model.real, P))
@@ -54,12 +57,14 @@ class SelfCollision:
         self.count = g.field(ti.i32, self.table)
         self.start = g.field(ti.i32, self.table + 1)
         self.entries = g.field(ti.i32, P)
+        self.entry_cell = g.vector(3, ti.i32, P)    # each entry's cell
         self.nbr = g.field(ti.i32, (P, MAX_NEIGHBOURS))
         self.n_nbr = g.field(ti.i32, P)
         self.nbr_d2 = g.field(model.real, (P, MAX_NEIGHBOURS))     # (while a list is built)
         self.act = g.field(ti.i32, P)           # the particles with a neighbour listed, in order
         self.n_act = g.field(ti.i32, ())        # (the only ones the projection can move)
         self.dx = g.vector(3, model.real, P)
+        self.hits = g.field(ti.i32, P)              # each listed particle's contacts
         self.x_built = g.vector(3, model.real, P)  # positions at the last rebuild
         self.moved = g.field(ti.i32, ())            # 1: a particle moved past the slack since
         self.due = g.field(ti.i32, ())          # 1: rebuild at the next substep
@@ -100,7 +105,7 @@ class SelfCollision:
         self.measure_moves()
         self.plan()
         self.rebuild()
-        self.project()
+        self.project(ti.static(self.model.loops.heavy))
         self.apply_and_limit()
 
     @ti.func
@@ -109,6 +114,7 @@ class SelfCollision:
         self.count_cells()
         self.scan_cells()
         self.fill_cells()
+        self.sort_cells()
         self.gather_neighbours()
         self.list_active()
 
@@ -177,52 +183,79 @@ class SelfCollision:
         ti.loop_config(serialize=True)      # in particle order: each cell sorted by index
         for p in range(self.build_n[None]):
             h = self.cell_of[p]
-            self.entries[self.start[h] + self.count[h]] = p
-            self.entry_x[self.start[h] + self.count[h]] = self.state.x[p]
-            self.entry_rest[self.start[h] + self.count[h]] = self.rest[p]
+            k = self.start[h] + self.count[h]
+            self.entries[k] = p
+            self.entry_x[k] = self.state.x[p]
+            self.entry_rest[k] = self.rest[p]
+            self.entry_cell[k] = self.cell_at(self.state.x[p])
             self.count[h] += 1
 
     @ti.func
+    def sort_cells(self):
+        """Each bucket by cell, then index (a stable insertion sort of the index-ordered fill:
+        a bucket holds one cell but where two cells share it)."""
+        ti.loop_config(serialize=self.model.loops.heavy)
+        for h in range(self.build_cells()):
+            for k in range(self.start[h] + 1, self.start[h + 1]):
+                j = k
+                while j > self.start[h] and cell_before(self.entry_cell[k], self.entry_cell[j - 1]):
+                    j -= 1
+                if j < k:                   # entry k moves down to j
+                    e, x, r, c = (self.entries[k], self.entry_x[k], self.entry_rest[k],
+                                  self.entry_cell[k])
+                    i = k
+                    while i > j:
+                        self.entries[i] = self.entries[i - 1]
+                        self.entry_x[i] = self.entry_x[i - 1]
+                        self.entry_rest[i] = self.entry_rest[i - 1]
+                        self.entry_cell[i] = self.entry_cell[i - 1]
+                        i -= 1
+                    self.entries[j], self.entry_x[j], self.entry_rest[j], self.entry_cell[j] = (
+                        e, x, r, c)
+
+    @ti.func
     def gather_neighbours(self):
-        """Each particle's candidates within the search radius that are not rest neighbours,
-        in index order. Each pair is tested once, from its lower index, and offered to both
-        lists (serial: the order of offers is the particles'; a full list keeps the nearest
-        whatever that order)."""
-        rest = ti.static(self.rest)
-        r2 = self.radius * self.radius
-        near2 = self.near ** 2
+        """Each particle's candidates within the search radius that are not rest neighbours.
+        Each pair of neighbouring cells is visited once (a cell, then the 13 neighbours after
+        it), each pair of their particles tested once and offered to both lists (serial; a
+        full list keeps the nearest, so the order of offers does not matter); the lists are
+        then sorted by index."""
         ti.loop_config(serialize=self.model.loops.light)
         for p in range(self.build_n[None]):
             self.n_nbr[p] = 0
         ti.loop_config(serialize=True)
-        for p in range(self.build_n[None]):
-            xp, rp = self.state.x[p], rest[p]
-            # a cell is at least 2 r wide, so what lies within r of p lies in the 2 x 2 x 2
-            # cells around the corner of p's cell nearest to it
-            f = xp / self.cell
-            base = ti.floor(f - 0.5).cast(ti.i32)
-            hs = ti.Vector([0] * 8)
-            for d in ti.static(range(8)):
-                hs[d] = self.cell_hash(base + ti.Vector([d >> 2, (d >> 1) & 1, d & 1]))
-            for d in ti.static(range(8)):
-                h = hs[d]
-                seen = False                # two of the 8 cells in one bucket: read it once
-                for e in ti.static(range(d)):
-                    if hs[e] == h:
-                        seen = True
-                if not seen:
-                    # a bucket lists its particles in index order: those above p, from the top
-                    i = self.start[h + 1] - 1
-                    while i >= self.start[h] and self.entries[i] > p:
-                        d2 = (self.entry_x[i] - xp).norm_sqr()
-                        if d2 < r2 and (self.entry_rest[i] - rp).norm_sqr() > near2:
-                            q = self.entries[i]
-                            self.n_nbr[p] = self.offer(p, self.n_nbr[p], q, d2)
-                            self.n_nbr[q] = self.offer(q, self.n_nbr[q], p, d2)
-                        i -= 1
+        for h in range(self.build_cells()):
+            a = self.start[h]
+            while a < self.start[h + 1]:
+                c = self.entry_cell[a]
+                b = a + 1                   # the cell's run in its bucket: [a, b)
+                while b < self.start[h + 1] and (self.entry_cell[b] == c).all():
+                    b += 1
+                for i in range(a, b):       # pairs within the cell
+                    for j in range(i + 1, b):
+                        self.test_pair(i, j)
+                for o in ti.static(HALF_SHELL):
+                    co = c + ti.Vector(o)
+                    ho = self.cell_hash(co)
+                    for j in range(self.start[ho], self.start[ho + 1]):
+                        if (self.entry_cell[j] == co).all():
+                            for i in range(a, b):
+                                self.test_pair(i, j)
+                a = b
         ti.loop_config(serialize=self.model.loops.heavy)
         for p in range(self.build_n[None]):
             self.sort_list(p, self.n_nbr[p])
+
+    @ti.func
+    def test_pair(self, i, j):
+        """Entries i and j: onto each other's lists if within the search radius and not rest
+        neighbours."""
+        d2 = (self.entry_x[i] - self.entry_x[j]).norm_sqr()
+        if d2 < self.radius * self.radius and (
+                self.entry_rest[i] - self.entry_rest[j]).norm_sqr() > self.near ** 2:
+            p, q = self.entries[i], self.entries[j]
+            self.n_nbr[p] = self.offer(p, self.n_nbr[p], q, d2)
+            self.n_nbr[q] = self.offer(q, self.n_nbr[q], p, d2)
 
     @ti.func
     def list_active(self):
@@ -267,28 +300,62 @@ class SelfCollision:
             self.nbr[p, j + 1] = q
 
     @ti.func
-    def project(self):
+    def project(self, serial: ti.template()):
         """Each particle's move out of its overlaps: its inverse-mass share of each pair's
-        correction, averaged over its contacts (Jacobi)."""
+        correction, averaged over its contacts (Jacobi). Serial: each pair once, from its lower
+        index, into both particles' sums, which then add up in the same order (by index) and so
+        to the same bits as the parallel loop's one particle at a time."""
         m = self.model
-        x = ti.static(self.state.x)
-        T = self.thickness
-        ti.loop_config(serialize=m.loops.heavy)
-        for a in range(self.n_act[None]):
-            p = self.act[a]
-            acc = ti.Vector.zero(self.real, 3)
-            wp = self.hand.inv_mass(m.w, p)
-            hits = 0
-            if wp > 0:
+        if ti.static(serial):
+            ti.loop_config(serialize=True)
+            for a in range(self.n_act[None]):
+                p = self.act[a]
+                self.dx[p] = ti.Vector.zero(self.real, 3)
+                self.hits[p] = 0
+            ti.loop_config(serialize=True)
+            for a in range(self.n_act[None]):
+                p = self.act[a]
+                wp = self.hand.inv_mass(m.w, p)
                 for i in range(self.n_nbr[p]):
                     q = self.nbr[p, i]
-                    d = x[p] - x[q]
-                    dist = d.norm()
-                    wq = self.hand.inv_mass(m.w, q)
-                    if dist < T and dist > 1e-9 * T:
-                        acc += (T - dist) * wp / (wp + wq) * d / dist
-                        hits += 1
-            self.dx[p] = acc / ti.max(hits, 1)
+                    if q > p:
+                        wq = self.hand.inv_mass(m.w, q)
+                        if wp > 0 or wq > 0:
+                            d = self.state.x[p] - self.state.x[q]
+                            dist = d.norm()
+                            if dist < self.thickness and dist > 1e-9 * self.thickness:
+                                if wp > 0:
+                                    self.dx[p] += self.push(dist, wp, wq, d)
+                                    self.hits[p] += 1
+                                if wq > 0:
+                                    self.dx[q] += self.push(dist, wq, wp, -d)
+                                    self.hits[q] += 1
+            ti.loop_config(serialize=True)
+            for a in range(self.n_act[None]):
+                p = self.act[a]
+                self.dx[p] = self.dx[p] / ti.max(self.hits[p], 1)
+        else:
+            ti.loop_config(serialize=m.loops.heavy)
+            for a in range(self.n_act[None]):
+                p = self.act[a]
+                acc = ti.Vector.zero(self.real, 3)
+                wp = self.hand.inv_mass(m.w, p)
+                hits = 0
+                if wp > 0:
+                    for i in range(self.n_nbr[p]):
+                        q = self.nbr[p, i]
+                        d = self.state.x[p] - self.state.x[q]
+                        dist = d.norm()
+                        wq = self.hand.inv_mass(m.w, q)
+                        if dist < self.thickness and dist > 1e-9 * self.thickness:
+                            acc += self.push(dist, wp, wq, d)
+                            hits += 1
+                self.dx[p] = acc / ti.max(hits, 1)
+
+    @ti.func
+    def push(self, dist, wp, wq, d):
+        """p's share of the pair's correction to distance T (Mueller et al. 2007)."""
+        return (self.thickness - dist) * wp / (wp + wq) * d / dist
 
     @ti.func
     def apply_and_limit(self):
@@ -324,6 +391,17 @@ class SelfCollision:
             for i in range(self.n_nbr[p]):
                 ti.atomic_min(self.gap[None], ti.f64((x[p] - x[self.nbr[p, i]]).norm()))
         return self.gap[None]
+
+
+# the 13 neighbouring cells after a cell (the other 13 see it as theirs)
+HALF_SHELL = [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
+              if (a, b, c) > (0, 0, 0)]
+
+
+@ti.func
+def cell_before(a, b):
+    """Cell a before cell b (lexicographic)."""
+    return a[0] < b[0] or (a[0] == b[0] and (a[1] < b[1] or (a[1] == b[1] and a[2] < b[2])))
 
 
 @ti.func

@@ -99,7 +99,7 @@ def test_the_answer_does_not_depend_on_the_hash_cell(folded, monkeypatch):
     sc, c = folded
     monkeypatch.setattr(selfcollision, "CELL_FACTOR", 1.7)
     coarse = run(sc, 100)
-    assert coarse.physics.selfc.cell == pytest.approx(1.7 * 2 * coarse.physics.selfc.radius)
+    assert coarse.physics.selfc.cell == pytest.approx(1.7 * coarse.physics.selfc.radius)
     assert np.array_equal(coarse.positions(), c.positions())
 
 

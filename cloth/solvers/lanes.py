@@ -632,7 +632,7 @@ class Lanes:
             for e in ti.static(range(3)):
                 self.xb[e, ib, j] = self.s[b, e, ib + GHOST, j + GHOST]
         sc.rebuild()
-        sc.project()
+        sc.project(ti.static(not par or self.model.loops.heavy))
         h = self.params.dt[None]
         vmax = SELF_SPEED * sc.thickness / h
         if ti.static(par):
