@@ -203,7 +203,9 @@ class Cloth:
         bad = self.run_substeps(sc.substeps)
         self.frame += 1
         self.time += sc.substeps * sc.dt
-        if self.physics.selfc is not None:
+        if self.physics.selfc is not None and self.frame % 15 == 0:
+            # every 15 frames (4 a second at 60 fps): reading the count is a launch, 0.1 ms on
+            # the cold cache a window frame starts on
             said = self.physics.selfc.check_dropped()
             if said:
                 print(said, file=sys.stderr)
