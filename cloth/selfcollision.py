@@ -63,12 +63,23 @@ class SelfCollision:
         self.nbr_d2 = g.field(model.real, (P, MAX_NEIGHBOURS))     # (while a list is built)
         self.act = g.field(ti.i32, P)           # the particles with a neighbour listed, in order
         self.n_act = g.field(ti.i32, ())        # (the only ones the projection can move)
+        self.slot = g.field(ti.i32, P)          # a listed particle's place in act
+        # the listed pairs (a < c, by slot), in order; a list of c > a entries holds fewer
+        # than MAX_NEIGHBOURS, so the pairs fit in P * MAX_NEIGHBOURS
+        self.pair_a = g.field(ti.i32, P * MAX_NEIGHBOURS)
+        self.pair_c = g.field(ti.i32, P * MAX_NEIGHBOURS)
+        self.n_pairs = g.field(ti.i32, ())
+        # by slot: the listed particles' positions and inverse masses (0: held, pinned), their
+        # moves and contacts
+        self.ax = g.vector(3, model.real, P)
+        self.aw = g.field(model.real, P)
         self.dx = g.vector(3, model.real, P)
-        self.hits = g.field(ti.i32, P)              # each listed particle's contacts
+        self.hits = g.field(ti.i32, P)
         self.x_built = g.vector(3, model.real, P)  # positions at the last rebuild
         self.moved = g.field(ti.i32, ())            # 1: a particle moved past the slack since
         self.due = g.field(ti.i32, ())          # 1: rebuild at the next substep
         self.builds = g.field(ti.i32, ())       # rebuilds so far (how often: the README)
+        self.epoch = g.field(ti.i32, ())        # rebuilds ever (reset() leaves it)
         self.build_n = g.field(ti.i32, ())      # particles to index this substep (0: none)
         self.dropped = g.field(ti.i32, ())      # pairs a full list could not hold, so far
         self.gap = g.field(ti.f64, ())
@@ -80,6 +91,7 @@ class SelfCollision:
         self.rest.from_numpy(rest)
         self.n_nbr.fill(0)
         self.n_act[None] = 0
+        self.n_pairs[None] = 0
         self.dropped[None] = 0
         self.due[None] = 1
         self.builds[None] = 0
@@ -105,6 +117,7 @@ class SelfCollision:
         self.measure_moves()
         self.plan()
         self.rebuild()
+        self.gather_listed()
         self.project(ti.static(self.model.loops.heavy))
         self.apply_and_limit()
 
@@ -139,6 +152,7 @@ class SelfCollision:
                 self.build_n[None] = m.live_particles[None]
                 self.due[None] = 0
                 self.builds[None] += 1
+                self.epoch[None] += 1
             else:
                 self.build_n[None] = 0
 
@@ -251,8 +265,10 @@ class SelfCollision:
         """Entries i and j: onto each other's lists if within the search radius and not rest
         neighbours."""
         d2 = (self.entry_x[i] - self.entry_x[j]).norm_sqr()
-        if d2 < self.radius * self.radius and (
-                self.entry_rest[i] - self.entry_rest[j]).norm_sqr() > self.near ** 2:
+        # both tests, then one branch (rarely taken): a pair within the radius is nearly
+        # always a rest neighbour, and a branch on each test alone was mispredicted
+        far = (self.entry_rest[i] - self.entry_rest[j]).norm_sqr() > self.near ** 2
+        if (d2 < self.radius * self.radius) & far:
             p, q = self.entries[i], self.entries[j]
             self.n_nbr[p] = self.offer(p, self.n_nbr[p], q, d2)
             self.n_nbr[q] = self.offer(q, self.n_nbr[q], p, d2)
@@ -260,14 +276,29 @@ class SelfCollision:
     @ti.func
     def list_active(self):
         """The particles with a neighbour listed, in index order (serial: a run does not
-        depend on threads); only they can be moved or slowed by the projection."""
+        depend on threads); only they can be moved or slowed by the projection. Then the
+        listed pairs by slot, each once, for the serial projection."""
         ti.loop_config(serialize=True)
         for p in range(self.build_n[None]):
             if p == 0:
                 self.n_act[None] = 0
             if self.n_nbr[p] > 0:
+                self.slot[p] = self.n_act[None]
                 self.act[self.n_act[None]] = p
                 self.n_act[None] += 1
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            if self.build_n[None] > 0:
+                self.n_pairs[None] = 0
+        ti.loop_config(serialize=True)
+        for a in range(ti.select(self.build_n[None] > 0, self.n_act[None], 0)):
+            p = self.act[a]                 # each listed pair once, from its lower slot
+            for i in range(self.n_nbr[p]):
+                c = self.slot[self.nbr[p, i]]
+                if c > a:
+                    k = self.n_pairs[None]
+                    self.pair_a[k], self.pair_c[k] = a, c
+                    self.n_pairs[None] = k + 1
 
     @ti.func
     def offer(self, p, k, q, d2):
@@ -300,57 +331,66 @@ class SelfCollision:
             self.nbr[p, j + 1] = q
 
     @ti.func
+    def gather_listed(self):
+        """The listed particles' positions and inverse masses (0: held or pinned) from the
+        State into their slots (the lanes fill them from their own buffers instead)."""
+        ti.loop_config(serialize=self.model.loops.light)
+        for a in range(self.n_act[None]):
+            p = self.act[a]
+            self.ax[a] = self.state.x[p]
+            self.aw[a] = self.hand.inv_mass(self.model.w, p)
+
+    @ti.func
     def project(self, serial: ti.template()):
-        """Each particle's move out of its overlaps: its inverse-mass share of each pair's
-        correction, averaged over its contacts (Jacobi). Serial: each pair once, from its lower
-        index, into both particles' sums, which then add up in the same order (by index) and so
-        to the same bits as the parallel loop's one particle at a time."""
-        m = self.model
+        """Each listed particle's move out of its overlaps, into its slot of dx: its
+        inverse-mass share of each pair's correction, averaged over its contacts (Jacobi), from
+        the slots' positions (ax, aw). Serial: each pair once, from its lower index, into both
+        particles' sums, which then add up in the same order (by index: the slots are in index
+        order) and so to the same bits as the parallel loop's one particle at a time."""
         if ti.static(serial):
             ti.loop_config(serialize=True)
             for a in range(self.n_act[None]):
-                p = self.act[a]
-                self.dx[p] = ti.Vector.zero(self.real, 3)
-                self.hits[p] = 0
+                self.dx[a] = ti.Vector.zero(self.real, 3)
+                self.hits[a] = 0
+            ti.loop_config(serialize=True)
+            for k in range(self.n_pairs[None]):     # in (a, c) order: the lists' order
+                a, c = self.pair_a[k], self.pair_c[k]
+                hit, d, d2 = self.overlap(a, c)
+                if hit:
+                    dist = ti.sqrt(d2)
+                    if self.aw[a] > 0:
+                        self.dx[a] += self.push(dist, self.aw[a], self.aw[c], d)
+                        self.hits[a] += 1
+                    if self.aw[c] > 0:
+                        self.dx[c] += self.push(dist, self.aw[c], self.aw[a], -d)
+                        self.hits[c] += 1
             ti.loop_config(serialize=True)
             for a in range(self.n_act[None]):
-                p = self.act[a]
-                wp = self.hand.inv_mass(m.w, p)
-                for i in range(self.n_nbr[p]):
-                    q = self.nbr[p, i]
-                    if q > p:
-                        wq = self.hand.inv_mass(m.w, q)
-                        if wp > 0 or wq > 0:
-                            d = self.state.x[p] - self.state.x[q]
-                            dist = d.norm()
-                            if dist < self.thickness and dist > 1e-9 * self.thickness:
-                                if wp > 0:
-                                    self.dx[p] += self.push(dist, wp, wq, d)
-                                    self.hits[p] += 1
-                                if wq > 0:
-                                    self.dx[q] += self.push(dist, wq, wp, -d)
-                                    self.hits[q] += 1
-            ti.loop_config(serialize=True)
-            for a in range(self.n_act[None]):
-                p = self.act[a]
-                self.dx[p] = self.dx[p] / ti.max(self.hits[p], 1)
+                self.dx[a] = self.dx[a] / ti.max(self.hits[a], 1)
         else:
-            ti.loop_config(serialize=m.loops.heavy)
+            ti.loop_config(serialize=self.model.loops.heavy)
             for a in range(self.n_act[None]):
                 p = self.act[a]
                 acc = ti.Vector.zero(self.real, 3)
-                wp = self.hand.inv_mass(m.w, p)
                 hits = 0
-                if wp > 0:
+                if self.aw[a] > 0:
                     for i in range(self.n_nbr[p]):
-                        q = self.nbr[p, i]
-                        d = self.state.x[p] - self.state.x[q]
-                        dist = d.norm()
-                        wq = self.hand.inv_mass(m.w, q)
-                        if dist < self.thickness and dist > 1e-9 * self.thickness:
-                            acc += self.push(dist, wp, wq, d)
+                        c = self.slot[self.nbr[p, i]]
+                        hit, d, d2 = self.overlap(a, c)
+                        if hit:
+                            acc += self.push(ti.sqrt(d2), self.aw[a], self.aw[c], d)
                             hits += 1
-                self.dx[p] = acc / ti.max(hits, 1)
+                self.dx[a] = acc / ti.max(hits, 1)
+
+    @ti.func
+    def overlap(self, a, c):
+        """Slots a and c closer than the thickness (and not on one spot), at least one free:
+        (hit, x_a - x_c, its squared length; the root only where they hit)."""
+        d = self.ax[a] - self.ax[c]
+        d2 = d.norm_sqr()
+        hit = ((self.aw[a] > 0) | (self.aw[c] > 0)) & (d2 < self.thickness ** 2) & (
+            d2 > (1e-9 * self.thickness) ** 2)
+        return hit, d, d2
 
     @ti.func
     def push(self, dist, wp, wq, d):
@@ -364,15 +404,15 @@ class SelfCollision:
         ti.loop_config(serialize=m.loops.light)
         for a in range(self.n_act[None]):
             p = self.act[a]
-            if self.hand.moves_freely(m.w, p):
-                st.x[p], st.v[p] = self.moved_by(p, st.x[p], st.v[p], h)
+            if self.aw[a] > 0:              # neither pinned nor held
+                st.x[p], st.v[p] = self.moved_by(a, st.x[p], st.v[p], h)
 
     @ti.func
-    def moved_by(self, p, x, v, h):
-        """Listed particle p's x and v after its projection: moved by dx, v by dx / h, its
-        speed then capped at SPEED thickness / h."""
-        x1 = x + self.dx[p]
-        v1 = v + self.dx[p] / h
+    def moved_by(self, a, x, v, h):
+        """The x and v of the particle in slot a after its projection: moved by dx, v by
+        dx / h, its speed then capped at SPEED thickness / h."""
+        x1 = x + self.dx[a]
+        v1 = v + self.dx[a] / h
         s = v1.norm()
         vmax = SPEED * self.thickness / h
         if s > vmax:

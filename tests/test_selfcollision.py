@@ -182,7 +182,29 @@ def test_on_the_lanes_the_pass_is_the_step_paths(integrator, parallel, monkeypat
         assert np.abs(a.positions() - b.positions()).max() < 1e-9
         assert np.abs(a.velocities() - b.velocities()).max() < 1e-6
         s = a.physics.selfc
-        act = s.act.to_numpy()[:s.n_act[None]]
-        moved += int((np.abs(s.dx.to_numpy()[act]).max(axis=1) > 0).sum())
+        moved += int((np.abs(s.dx.to_numpy()[:s.n_act[None]]).max(axis=1) > 0).sum())
         assert a.stats()["self_gap"] == pytest.approx(b.stats()["self_gap"], abs=1e-9)
     assert moved > 20 and a.stats()["self_gap"] < T      # the layers pressed on each other
+
+
+def test_lists_made_under_another_integrator_are_placed_on_the_lanes_before_use():
+    # Each integrator's lanes keep where their listed particles live; lists that XPBD's lanes
+    # rebuilt are placed again when symplectic Euler's take over (else it would read other
+    # particles' positions). Both cloths go symplectic -> XPBD -> symplectic from one state
+    # with the layers in contact; the lanes give the step path's motion to round-off.
+    import taichi as ti
+    sc = scenes.load("fold")
+    a, b = Cloth(sc, real=ti.f64), Cloth(sc, real=ti.f64, lanes=False)
+    run(sc, 24, cloth=a)
+    a.step()                            # the symplectic lanes place their slots
+    b.state.x.from_numpy(a.state.x.to_numpy())
+    b.state.v.from_numpy(a.state.v.to_numpy())
+    a.physics.selfc.due[None] = b.physics.selfc.due[None] = 1
+    epochs = []
+    for integrator in ("xpbd", "symplectic_euler", "symplectic_euler"):
+        for c in (a, b):
+            c.set_params(dataclasses.replace(c.params, integrator=integrator))
+            c.step()
+        epochs.append(a.physics.selfc.epoch[None])
+        assert np.abs(a.positions() - b.positions()).max() < 1e-9
+    assert epochs[0] > 0 and a.solver.lanes.at_epoch[None] == epochs[-1]

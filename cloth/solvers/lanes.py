@@ -210,6 +210,13 @@ class Lanes:
         self.self_colliding = self.selfc is not None
         if self.self_colliding:
             self.xb = g.vector(W, real, (3, R, n))
+            # the self-collision slot of each lane (-1: none listed), the chunks with one, the
+            # first extra's slot, for the lists of this epoch (SelfCollision.epoch)
+            self.lane_slot = g.vector(W, ti.i32, (R, n))
+            self.slot_chunks = g.field(ti.i32, R * n)
+            self.n_slot_chunks = g.field(ti.i32, ())
+            self.first_extra = g.field(ti.i32, ())
+            self.at_epoch = g.field(ti.i32, ())
         self.extra_springs = []         # python mirror of ex_springs
         self.extra_set = set()
 
@@ -218,6 +225,8 @@ class Lanes:
         the topology now (a solver made after a tear, by switching integrators, takes the
         torn cloth over, not the cloth as built)."""
         self.inside.from_numpy(self._inside)
+        if self.self_colliding:
+            self.at_epoch[None] = -1        # no slot placed yet
         if self.constrained:
             self.reset()
             if not self.model.intact[None]:
@@ -595,11 +604,12 @@ class Lanes:
 
     @ti.func
     def self_collide(self, b, par: ti.template()):
-        """Self-collision on lane buffer b (SelfCollision.pass_, the same steps): in one pass over
-        the chunks, the move check against the positions of the last rebuild and every position
-        into the State; the lists rebuilt where due; the projection over the listed particles;
-        their moves and speed caps applied back in the lanes, a whole chunk at a time (their
-        ghost copies: the exchange after)."""
+        """Self-collision on lane buffer b (SelfCollision.pass_, the same steps and arithmetic):
+        the move check against the positions of the last rebuild, a whole chunk at a time;
+        where a rebuild is due, every position into the State and the lists rebuilt from
+        there; then only the listed particles (the lists are symmetric: every neighbour listed
+        is listed itself) are read out of the lanes into their slots, projected, and written
+        back with their speed caps (their ghost copies: the exchange after)."""
         sc, m = self.selfc, self.model
         x = ti.static(self.state.x)
         slack = 0.5 * (sc.radius - sc.thickness)
@@ -614,6 +624,18 @@ class Lanes:
                 d2 += d * d
             if any_lane(d2 > slack * slack):
                 sc.moved[None] = 1
+        if ti.static(self.constrained):
+            ti.loop_config(serialize=True)
+            for p in range(self.P0, m.live_particles[None]):
+                if (self.ex_x[b, p - self.P0] - sc.x_built[p]).norm_sqr() > slack * slack:
+                    sc.moved[None] = 1
+        sc.plan()
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for ib, j in ti.ndrange(ti.select(sc.build_n[None] > 0, self.R, 0), self.n):
+            gi, gj = ib + GHOST, j + GHOST
+            for e in ti.static(range(3)):
+                self.xb[e, ib, j] = self.s[b, e, gi, gj]
             for l in ti.static(range(self.W)):
                 i = l * self.R + ib
                 if i < self.n:
@@ -621,50 +643,83 @@ class Lanes:
                         x[i * self.n + j][e] = self.s[b, e, gi, gj][l]
         if ti.static(self.constrained):
             ti.loop_config(serialize=True)
-            for p in range(self.P0, m.live_particles[None]):
+            for p in range(self.P0, sc.build_n[None]):
                 x[p] = self.ex_x[b, p - self.P0]
-                if (x[p] - sc.x_built[p]).norm_sqr() > slack * slack:
-                    sc.moved[None] = 1
-        sc.plan()
+        sc.rebuild()
+        # which slot each lane holds, for lists new to these lanes (rebuilt just now, or by
+        # another solver before a switch of integrator): a vector of slots a chunk (-1: none),
+        # the chunks with one, and the extras' slots (the last: slots go by index)
+        fresh = sc.epoch[None] != self.at_epoch[None]
         if ti.static(par):
             ti.loop_config(serialize=False)
-        for ib, j in ti.ndrange(ti.select(sc.build_n[None] > 0, self.R, 0), self.n):
-            for e in ti.static(range(3)):
-                self.xb[e, ib, j] = self.s[b, e, ib + GHOST, j + GHOST]
-        sc.rebuild()
+        for ib, j in ti.ndrange(ti.select(fresh, self.R, 0), self.n):
+            sl = ti.Vector([-1] * self.W, ti.i32)
+            for l in ti.static(range(self.W)):
+                p = self.particle(ib, j, l)
+                if p >= 0:
+                    if sc.n_nbr[p] > 0:
+                        sl[l] = sc.slot[p]
+            self.lane_slot[ib, j] = sl
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            if fresh:
+                k = 0
+                for c in range(self.R * self.n):
+                    if any_lane(self.lane_slot[c // self.n, c % self.n] >= 0):
+                        self.slot_chunks[k] = c
+                        k += 1
+                self.n_slot_chunks[None] = k
+                f = sc.n_act[None]
+                while f > 0 and sc.act[f - 1] >= self.P0:
+                    f -= 1
+                self.first_extra[None] = f
+                self.at_epoch[None] = sc.epoch[None]
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for k in range(self.n_slot_chunks[None]):     # the listed positions, out of the lanes
+            ib, j = self.slot_chunks[k] // self.n, self.slot_chunks[k] % self.n
+            sl = self.lane_slot[ib, j]
+            for l in ti.static(range(self.W)):
+                if sl[l] >= 0:
+                    for e in ti.static(range(3)):
+                        sc.ax[sl[l]][e] = self.s[b, e, ib + GHOST, j + GHOST][l]
+        if ti.static(par):
+            ti.loop_config(serialize=False)
+        for a in range(sc.n_act[None]):
+            if a >= self.first_extra[None]:
+                sc.ax[a] = self.ex_x[b, sc.act[a] - self.P0]
+            sc.aw[a] = self.hand.inv_mass(m.w, sc.act[a])
         sc.project(ti.static(not par or self.model.loops.heavy))
         h = self.params.dt[None]
         vmax = SELF_SPEED * sc.thickness / h
         if ti.static(par):
             ti.loop_config(serialize=False)
-        for ib, j in ti.ndrange(self.R, self.n):
-            # the listed (n_nbr > 0) free particles of the chunk; dx of the others is stale
+        for k in range(self.n_slot_chunks[None]):
+            # the moves and speed caps of the chunk's listed free particles (the others: 0)
+            ib, j = self.slot_chunks[k] // self.n, self.slot_chunks[k] % self.n
             gi, gj = ib + GHOST, j + GHOST
+            sl = self.lane_slot[ib, j]
             on = ti.Vector([0.0] * self.W, self.real)
             dx = [ti.Vector([0.0] * self.W, self.real) for _ in ti.static(range(3))]
             for l in ti.static(range(self.W)):
-                i = l * self.R + ib
-                if i < self.n:
-                    p = i * self.n + j
-                    if sc.n_nbr[p] > 0 and self.hand.moves_freely(m.w, p):
+                if sl[l] >= 0:
+                    if sc.aw[sl[l]] > 0:        # neither pinned nor held
                         on[l] = 1.0
                         for e in ti.static(range(3)):
-                            dx[e][l] = sc.dx[p][e]
-            if any_lane(on):
-                v = [self.s[b, 3 + e, gi, gj] + dx[e] / h for e in ti.static(range(3))]
-                sp = ti.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-                cap = ti.select((on > 0) & (sp > vmax), vmax / ti.max(sp, EPS), 1.0)
-                for e in ti.static(range(3)):
-                    self.s[b, e, gi, gj] += dx[e]
-                    self.s[b, 3 + e, gi, gj] = ti.select(on > 0, v[e] * cap,
-                                                         self.s[b, 3 + e, gi, gj])
+                            dx[e][l] = sc.dx[sl[l]][e]
+            v = [self.s[b, 3 + e, gi, gj] + dx[e] / h for e in ti.static(range(3))]
+            sp = ti.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            cap = ti.select((on > 0) & (sp > vmax), vmax / ti.max(sp, EPS), 1.0)
+            for e in ti.static(range(3)):
+                self.s[b, e, gi, gj] += dx[e]
+                self.s[b, 3 + e, gi, gj] = ti.select(on > 0, v[e] * cap, self.s[b, 3 + e, gi, gj])
         if ti.static(self.constrained):
             ti.loop_config(serialize=True)
-            for p in range(self.P0, m.live_particles[None]):
-                if sc.n_nbr[p] > 0 and self.hand.moves_freely(m.w, p):
-                    xp, vp = self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0]
-                    self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = sc.moved_by(
-                        p, xp, vp, h)
+            for a in range(self.first_extra[None], sc.n_act[None]):
+                if sc.aw[a] > 0:
+                    k = sc.act[a] - self.P0
+                    self.ex_x[b, k], self.ex_v[b, k] = sc.moved_by(a, self.ex_x[b, k],
+                                                                   self.ex_v[b, k], h)
 
     @ti.func
     def limit_sweep(self, dst, par: ti.template()):
