@@ -42,11 +42,11 @@ A substep, in the order of cloth/passes.py:
               tests/test_lanes.py), only their columns' ghosts are copied again, and a substep
               with none skips the colours;
   self-collide  (where the scene declares it, after the limit and the tethers, before the
-              contacts, as the step-by-step path) cloth/selfcollision.py's pass on the State's
-              particles: the move check against the last rebuild a chunk at a time, every
-              position copied out, the lists rebuilt where due, the projection over the
-              particles with a neighbour listed, and their moves and speed caps applied back a
-              chunk at a time;
+              contacts, as the step-by-step path) cloth/selfcollision.py's pass: the move
+              check against the last rebuild a chunk at a time; where a rebuild is due, every
+              position copied out and the lists rebuilt; then only the chunks holding a listed
+              particle read into its slot, the listed pairs projected, and the moves and speed
+              caps applied back a chunk at a time;
   tears       the same chunks' springs over tear_strain after the limit, and the extras', into
               the tear model's candidates; the frame stops there, the tear model edits the
               topology (Cloth.step), the masks and extras are brought up to date, and the frame
