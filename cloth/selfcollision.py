@@ -58,6 +58,7 @@ class SelfCollision:
         self.start = g.field(ti.i32, self.table + 1)
         self.entries = g.field(ti.i32, P)
         self.entry_cell = g.vector(3, ti.i32, P)    # each entry's cell
+        self.run_end = g.field(ti.i32, P)           # at a cell's first entry: the end of its run
         self.nbr = g.field(ti.i32, (P, MAX_NEIGHBOURS))
         self.n_nbr = g.field(ti.i32, P)
         self.nbr_d2 = g.field(model.real, (P, MAX_NEIGHBOURS))     # (while a list is built)
@@ -207,7 +208,8 @@ class SelfCollision:
     @ti.func
     def sort_cells(self):
         """Each bucket by cell, then index (a stable insertion sort of the index-ordered fill:
-        a bucket holds one cell but where two cells share it)."""
+        a bucket holds one cell but where two cells share it); then each cell's run's end, kept
+        at its first entry (the search steps from cell to cell of a bucket by it)."""
         ti.loop_config(serialize=self.model.loops.heavy)
         for h in range(self.build_cells()):
             for k in range(self.start[h] + 1, self.start[h + 1]):
@@ -226,6 +228,13 @@ class SelfCollision:
                         i -= 1
                     self.entries[j], self.entry_x[j], self.entry_rest[j], self.entry_cell[j] = (
                         e, x, r, c)
+            a = self.start[h]               # each cell's run: its end, at its first entry
+            while a < self.start[h + 1]:
+                b = a + 1
+                while b < self.start[h + 1] and (self.entry_cell[b] == self.entry_cell[a]).all():
+                    b += 1
+                self.run_end[a] = b
+                a = b
 
     @ti.func
     def gather_neighbours(self):
@@ -242,34 +251,38 @@ class SelfCollision:
             a = self.start[h]
             while a < self.start[h + 1]:
                 c = self.entry_cell[a]
-                b = a + 1                   # the cell's run in its bucket: [a, b)
-                while b < self.start[h + 1] and (self.entry_cell[b] == c).all():
-                    b += 1
+                b = self.run_end[a]         # the cell's run in its bucket: [a, b)
                 for i in range(a, b):       # pairs within the cell
+                    p, xp, rp = self.entries[i], self.entry_x[i], self.entry_rest[i]
                     for j in range(i + 1, b):
-                        self.test_pair(i, j)
-                for o in ti.static(HALF_SHELL):
-                    co = c + ti.Vector(o)
+                        self.test_pair(p, xp, rp, j)
+                for o in range(13):         # a loop, not unrolled: its body compiled once
+                    co = c + half_shell(o)
                     ho = self.cell_hash(co)
-                    for j in range(self.start[ho], self.start[ho + 1]):
-                        if (self.entry_cell[j] == co).all():
-                            for i in range(a, b):
-                                self.test_pair(i, j)
+                    j0, e = self.start[ho], self.start[ho + 1]
+                    while j0 < e and not (self.entry_cell[j0] == co).all():
+                        j0 = self.run_end[j0]       # the bucket's next cell
+                    if j0 < e:
+                        j1 = self.run_end[j0]
+                        for i in range(a, b):
+                            p, xp, rp = self.entries[i], self.entry_x[i], self.entry_rest[i]
+                            for j in range(j0, j1):
+                                self.test_pair(p, xp, rp, j)
                 a = b
         ti.loop_config(serialize=self.model.loops.heavy)
         for p in range(self.build_n[None]):
             self.sort_list(p, self.n_nbr[p])
 
     @ti.func
-    def test_pair(self, i, j):
-        """Entries i and j: onto each other's lists if within the search radius and not rest
-        neighbours."""
-        d2 = (self.entry_x[i] - self.entry_x[j]).norm_sqr()
+    def test_pair(self, p, xp, rp, j):
+        """Particle p (at xp, rest position rp: its entry's, read once) and entry j: onto each
+        other's lists if within the search radius and not rest neighbours."""
+        d2 = (xp - self.entry_x[j]).norm_sqr()
         # both tests, then one branch (rarely taken): a pair within the radius is nearly
         # always a rest neighbour, and a branch on each test alone was mispredicted
-        far = (self.entry_rest[i] - self.entry_rest[j]).norm_sqr() > self.near ** 2
+        far = (rp - self.entry_rest[j]).norm_sqr() > self.near ** 2
         if (d2 < self.radius * self.radius) & far:
-            p, q = self.entries[i], self.entries[j]
+            q = self.entries[j]
             self.n_nbr[p] = self.offer(p, self.n_nbr[p], q, d2)
             self.n_nbr[q] = self.offer(q, self.n_nbr[q], p, d2)
 
@@ -433,9 +446,13 @@ class SelfCollision:
         return self.gap[None]
 
 
-# the 13 neighbouring cells after a cell (the other 13 see it as theirs)
-HALF_SHELL = [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
-              if (a, b, c) > (0, 0, 0)]
+@ti.func
+def half_shell(o):
+    """The o-th (0-12) of the 13 neighbouring cells after a cell (lexicographic; the other 13
+    see it as theirs): offsets 14-26 of the 3 x 3 x 3 block, numbered from 0 at (-1, -1, -1)
+    with the last index fastest ((0, 0, 0) is number 13)."""
+    k = o + 14
+    return ti.Vector([k // 9 - 1, (k // 3) % 3 - 1, k % 3 - 1])
 
 
 @ti.func
