@@ -164,9 +164,11 @@ class SelfCollision:
 
     @ti.func
     def cell_hash(self, c):
-        u = c.cast(ti.u32)              # unsigned: the products wrap by definition
-        h = (u[0] * ti.u32(92837111)) ^ (u[1] * ti.u32(689287499)) ^ (u[2] * ti.u32(283923481))
-        return ti.cast(h & ti.u32(self.table - 1), ti.i32)
+        # the classic primes' products, in 64 bits so none overflows (the low bits are the
+        # 32-bit products', wrapped)
+        u = c.cast(ti.u32).cast(ti.u64)
+        h = (u[0] * ti.u64(92837111)) ^ (u[1] * ti.u64(689287499)) ^ (u[2] * ti.u64(283923481))
+        return ti.cast(h & ti.u64(self.table - 1), ti.i32)
 
     @ti.func
     def cell_at(self, x):
@@ -214,7 +216,9 @@ class SelfCollision:
         for h in range(self.build_cells()):
             for k in range(self.start[h] + 1, self.start[h + 1]):
                 j = k
-                while j > self.start[h] and cell_before(self.entry_cell[k], self.entry_cell[j - 1]):
+                while j > self.start[h]:    # (Taichi's `and` would read entry start - 1)
+                    if not cell_before(self.entry_cell[k], self.entry_cell[j - 1]):
+                        break
                     j -= 1
                 if j < k:                   # entry k moves down to j
                     e, x, r, c = (self.entries[k], self.entry_x[k], self.entry_rest[k],
@@ -231,7 +235,9 @@ class SelfCollision:
             a = self.start[h]               # each cell's run: its end, at its first entry
             while a < self.start[h + 1]:
                 b = a + 1
-                while b < self.start[h + 1] and (self.entry_cell[b] == self.entry_cell[a]).all():
+                while b < self.start[h + 1]:
+                    if not (self.entry_cell[b] == self.entry_cell[a]).all():
+                        break
                     b += 1
                 self.run_end[a] = b
                 a = b
@@ -260,7 +266,9 @@ class SelfCollision:
                     co = c + half_shell(o)
                     ho = self.cell_hash(co)
                     j0, e = self.start[ho], self.start[ho + 1]
-                    while j0 < e and not (self.entry_cell[j0] == co).all():
+                    while j0 < e:   # `and` does not short-circuit: it would read entry e
+                        if (self.entry_cell[j0] == co).all():
+                            break
                         j0 = self.run_end[j0]       # the bucket's next cell
                     if j0 < e:
                         j1 = self.run_end[j0]
@@ -338,7 +346,9 @@ class SelfCollision:
         for i in range(1, k):
             q = self.nbr[p, i]
             j = i - 1
-            while j >= 0 and self.nbr[p, j] > q:
+            while j >= 0:
+                if self.nbr[p, j] <= q:
+                    break
                 self.nbr[p, j + 1] = self.nbr[p, j]
                 j -= 1
             self.nbr[p, j + 1] = q

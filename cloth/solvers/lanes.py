@@ -670,7 +670,9 @@ class Lanes:
                         k += 1
                 self.n_slot_chunks[None] = k
                 f = sc.n_act[None]
-                while f > 0 and sc.act[f - 1] >= self.P0:
+                while f > 0:                # (`and` would read act[-1])
+                    if sc.act[f - 1] < self.P0:
+                        break
                     f -= 1
                 self.first_extra[None] = f
                 self.at_epoch[None] = sc.epoch[None]
