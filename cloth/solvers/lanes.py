@@ -1272,14 +1272,15 @@ class Lanes:
             ti.loop_config(serialize=False)
         for a, bb in ti.ndrange(span[0], span[1]):
             ib, j = self.colour_chunk(a, bb, c, axis, 1)
-            if j < n and self.flag[ib, j]:
-                # two straight-line bodies, not a branch per read: LLVM vectorises within one
-                if ti.static(self.stencil[k][0] == 0):      # along a row: never crosses
-                    self.limit_spring(b, k, ib, j, lmax, h, False)
-                elif self.crosses(ib, k):
-                    self.limit_spring(b, k, ib, j, lmax, h, True)
-                else:
-                    self.limit_spring(b, k, ib, j, lmax, h, False)
+            if j < n:                   # (odd n: j reaches n; `and` would read flag[ib, n])
+                if self.flag[ib, j]:
+                    # two straight-line bodies, not a branch per read: LLVM vectorises within one
+                    if ti.static(self.stencil[k][0] == 0):      # along a row: never crosses
+                        self.limit_spring(b, k, ib, j, lmax, h, False)
+                    elif self.crosses(ib, k):
+                        self.limit_spring(b, k, ib, j, lmax, h, True)
+                    else:
+                        self.limit_spring(b, k, ib, j, lmax, h, False)
 
     @ti.func
     def limit_spring(self, b, k: ti.template(), ib, j, lmax, h, cross: ti.template()):
