@@ -24,6 +24,12 @@ PATH = os.path.join(os.path.dirname(ti.__file__), "examples", "ggui_examples",
                     "mass_spring_3d_ggui.py")
 
 
+# The example's own start draws a random offset of its cloth (ti.random, +-5 cm), so its answer
+# after 0.5 s, and how close ours comes (10 mm in height, 5 mm in spread over that range), would
+# depend on what the process ran before: the first draw of a fresh program (seed 0), pinned.
+OFFSET = (-0.04097438, 0.02161017)
+
+
 class Example:
     """The example's module, its fields in the running Taichi program."""
 
@@ -43,11 +49,17 @@ class Example:
         self.substeps, self.n, self.dt = self.mod.substeps, self.mod.n, self.mod.dt
 
     def reset(self):
-        """The example's start: a flat cloth at a random offset (its own initialize kernel),
-        drawn once; later resets return to the same start."""
+        """The example's start: a flat cloth (its own initialize kernel) moved to the pinned
+        OFFSET instead of its random one; later resets return to the same start."""
         if not hasattr(self, "start"):
             self.mod.initialize_mass_points()
-            self.start = self.mod.x.to_numpy()
+            x = self.mod.x.to_numpy()
+            # its particle (i, j) at (i q - 0.5 + offset_x, 0.6, j q - 0.5 + offset_z), the
+            # same bits whatever it drew
+            q = np.arange(self.n) * float(self.mod.quad_size) - 0.5
+            x[..., 0] = (q[:, None] + OFFSET[0]).astype(x.dtype)
+            x[..., 2] = (q[None, :] + OFFSET[1]).astype(x.dtype)
+            self.start = x
         self.mod.x.from_numpy(self.start)
         self.mod.v.fill(0)
 
