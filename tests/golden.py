@@ -10,8 +10,8 @@ physics keeps these rows bit for bit; a change of the physics re-records them on
 
 Float32 rounding follows the CPU's vector instructions (LLVM compiles for the host), so the file
 keeps one set of rows per kind of CPU (keyed by `machine()`, or for rows recorded before the key
-had the vendor, by `machine(vendor=False)`: `rows_here()` reads either); recording replaces only
-this CPU's set. A CPU with neither skips the golden test with that reason.
+had the vendor, by `machine(vendor=False)`: `rows_here()` reads its own, and the older key's for
+the runs its own lacks); recording replaces only this CPU's set. A CPU with neither skips the golden test with that reason.
 """
 import dataclasses
 import json
@@ -53,9 +53,13 @@ def machine(vendor=True):
 
 
 def rows_here(every=None):
-    """This CPU's rows: under its own key, else under the older key without the vendor."""
+    """This CPU's rows: those under its own key, and for the runs it lacks, those under the
+    older key without the vendor (None where neither key is in the file)."""
     every = load() if every is None else every
-    return every.get(machine(), every.get(machine(vendor=False)))
+    own, old = every.get(machine()), every.get(machine(vendor=False))
+    if own is None and old is None:
+        return None
+    return {**(old or {}), **(own or {})}
 
 
 def cases():
@@ -113,12 +117,14 @@ def record(only_new=False, prefixes=()):
     from cloth.runtime import init
     init("cpu")
     every = load()
-    # the set this CPU reads (its own, or the older key's), filed under its own key
-    mine = dict(rows_here(every) or {}) if only_new or prefixes else {}
+    # this CPU's own key holds what is recorded here; the runs the older key already gives it
+    # (rows_here) are not copied
+    mine = dict(every.get(machine(), {})) if only_new or prefixes else {}
+    have = (rows_here(every) or {}) if only_new or prefixes else {}
     for name, sc, frames in cases():
         again = any(name.startswith(p) for p in prefixes)
-        was = mine.get(name)
-        if name not in mine or again:
+        was = have.get(name)
+        if name not in have or again:
             mine[name] = run(sc, frames)
         if again and mine[name] != was:
             for other, rows in every.items():
