@@ -24,9 +24,9 @@ PATH = os.path.join(os.path.dirname(ti.__file__), "examples", "ggui_examples",
                     "mass_spring_3d_ggui.py")
 
 
-# The example's own start draws a random offset of its cloth (ti.random, +-5 cm), so its answer
-# after 0.5 s, and how close ours comes (10 mm in height, 5 mm in spread over that range), would
-# depend on what the process ran before: the first draw of a fresh program (seed 0), pinned.
+# The example's own start draws a random offset of its cloth (ti.random, +-5 cm) from a state
+# that depends on what the process ran before, and over that range its answer after 0.5 s parts
+# from ours by up to 16 mm: the first draw of a fresh program (seed 0), pinned.
 OFFSET = (-0.04097438, 0.02161017)
 
 

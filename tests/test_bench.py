@@ -9,9 +9,8 @@ from bench.scene import compare_with_example
 
 def test_drape_gives_taichi_examples_answer():
     # same cloth, springs, substeps and ball: after 0.5 s the mean height and the spread agree
-    # to the schemes' difference (README: within 7 mm and 2 mm), plus the example's own
-    # run-to-run scatter (its force loop races on the velocities: the spread differed by 1.1
-    # to 3.6 mm over five runs and a suite's)
+    # to the schemes' difference, plus the example's own run-to-run scatter (its force loop
+    # races on the velocities; README: five runs parted by 5.5 to 7.6 mm and up to 2.8 mm)
     res = compare_with_example(scenes.load("drape"), frames=3, seed=0, out=io.StringIO())
     if res is None:
         pytest.skip("Taichi's example could not be loaded from this wheel")
