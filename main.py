@@ -8,8 +8,10 @@
     python main.py --plot STATS.jsonl [STATS2.jsonl ...] --out FIG.png|.svg
     python main.py --list-lessons;  python main.py [--headless ...] --lesson NAME
     python main.py [--headless ...] --compare KEY=VALUE[;KEY=VALUE] --compare ...
+    python main.py --precompile [--scene NAME]      compile every scene (or one) ahead, into the cache
 
-Exit codes: 0 done, 1 simulation unstable, 2 bad command line or parameter, 130 interrupted.
+Exit codes: 0 done, 1 simulation unstable, 2 bad command line or parameter, 130 interrupted
+(Ctrl-C), 143 terminated (SIGTERM; ended as Ctrl-C ends it: files closed, the cache kept).
 """
 import argparse
 import os
@@ -72,7 +74,16 @@ def parse(argv):
                    help="live plots (energy, max strain, torn) drawn into the frames (the app: key p)")
     p.add_argument("--plot", nargs="+", metavar="STATS",
                    help="a figure from --stats files (JSON lines or CSV) to --out FIG.png|.svg")
+    p.add_argument("--precompile", action="store_true",
+                   help="compile what the app and --headless/--bench need for every scene (or the "
+                        "--scene given) into Taichi's disk cache, with progress: before a lesson")
+    p.add_argument("--precompile-app", action="store_true", help=argparse.SUPPRESS)  # its child
     a = p.parse_args(argv)
+    given = sys.argv if argv is None else argv
+    if a.precompile and (a.headless or a.bench or a.plot is not None or a.compare or a.lesson
+                         or a.replay or a.record_input):
+        fail("--precompile compiles the scenes as they start: use it alone, or with --scene NAME")
+    a.precompile_scenes = ([a.scene] if "--scene" in given else None) if a.precompile else None
     if a.plot is not None:
         if not a.out:
             fail("--plot needs --out FIG.png or FIG.svg")
@@ -194,8 +205,11 @@ def main(argv=None):
     code 1, no traceback (the headless recorder also keeps the video up to it)."""
     a = parse(sys.argv[1:] if argv is None else argv)
     import cloth  # (quiet taichi start-up)
+    from cloth.runtime import end_cleanly_on_sigterm, exit_code
+    if argv is None:                # the command line, not a caller's process
+        end_cleanly_on_sigterm()
     try:
-        return dispatch(a, argv)
+        return exit_code(dispatch(a, argv))
     except cloth.Unstable as e:
         print(f"main.py: {e}", file=sys.stderr)
         return 1
@@ -231,7 +245,9 @@ def dispatch(a, argv):
         print(f"--set KEY=VALUE for scene {sc.name} (another: --list-params --scene NAME)")
         print("\n".join(param_table(sc)))
         return 0
-    if not (a.headless or a.bench) and sys.platform.startswith("linux") and not (
+    if a.precompile:
+        return precompile(a.precompile_scenes)
+    if not (a.headless or a.bench or a.precompile_app) and sys.platform.startswith("linux") and not (
             os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         fail("no display to open a window on: record with --headless --out FILE.mp4 "
              "(or run the app under Xvfb)")
@@ -261,7 +277,55 @@ def dispatch(a, argv):
     if a.headless:
         return run_headless(a, sc, replay)
     from ui import app
+    if a.precompile_app:
+        return app.precompile(sc, a)
     return app.run(sc, a, a.effective_sets, copies=compare_copies(a, sc, interactive=True))
+
+
+def precompile(names=None):
+    """Each scene as the app starts it and as --headless and --bench start it, each in a fresh
+    process (Taichi's cache keys hold the fields' ids, which count up in a process: a scene
+    compiled after another would be filed under keys no start looks for). 1 if one failed."""
+    import subprocess
+    import tempfile
+    import time
+
+    import scenes
+    from cloth.runtime import PREFIX, cache_folder, say
+    names = names or list(scenes.ORDER)
+    me, failed = [sys.executable, os.path.abspath(__file__)], []
+    with tempfile.TemporaryDirectory(prefix="tearcloth-precompile-") as tmp:
+        env = dict(os.environ)
+        if not env.get("XDG_RUNTIME_DIR"):                  # GGUI's offscreen window wants one
+            env["XDG_RUNTIME_DIR"] = tmp                    # (mkdtemp's folder is private)
+        jobs = [(name, what, args) for name in names for what, args in (
+            ("the app", ["--scene", name, "--precompile-app"]),
+            ("--headless and --bench", ["--headless", "--scene", name, "--frames", "2", "--out",
+                                        os.path.join(tmp, "x.mp4")]))]
+        t_all = time.perf_counter()
+        for k, (name, what, args) in enumerate(jobs, 1):
+            say(f"precompile {k}/{len(jobs)}: the {name} scene for {what}")
+            t0 = time.perf_counter()
+            child = subprocess.Popen(me + args, env=env, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.PIPE, text=True)
+            last = "no message"
+            for line in child.stderr:                   # the child's own progress, as it comes
+                line = line.replace("\r", "\n").strip().splitlines()[-1:] or [""]
+                if line[0].startswith(PREFIX):
+                    say("  " + line[0][len(PREFIX):].strip())
+                elif line[0]:
+                    last = line[0]
+            if child.wait():
+                say(f"  failed (exit code {child.returncode}): {last}")
+                failed.append(name)
+            else:
+                say(f"  done in {time.perf_counter() - t0:.0f} s")
+        say(f"precompiled {len(jobs) - len(failed)} of {len(jobs)} in "
+            f"{time.perf_counter() - t_all:.0f} s, into {cache_folder()}")
+    if failed:
+        print(f"main.py: precompiling failed for {', '.join(dict.fromkeys(failed))}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def run_headless(a, sc, replay=None):
@@ -334,4 +398,5 @@ if __name__ == "__main__":
         sys.exit(main())
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        sys.exit(130)
+        runtime = sys.modules.get("cloth.runtime")      # loaded once the command line is good
+        sys.exit(runtime.exit_code(130) if runtime else 130)

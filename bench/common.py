@@ -95,10 +95,11 @@ class Parser(argparse.ArgumentParser):
 def run_tool(main, *args):
     """Run a `python -m bench.NAME` tool on the CPU the way main.py runs a mode: an unstable
     simulation is one line and exit code 1, a bad scene value exit code 2, Ctrl-C exit code
-    130, never a traceback."""
+    130, SIGTERM 143 (ended as Ctrl-C ends it), never a traceback."""
     from cloth import Unstable
-    from cloth.runtime import init
+    from cloth.runtime import end_cleanly_on_sigterm, exit_code, init
     from cloth.scene import SceneError
+    end_cleanly_on_sigterm()
     try:
         init("cpu")
         code = main(*args)
@@ -111,4 +112,4 @@ def run_tool(main, *args):
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         code = 130
-    sys.exit(code or 0)
+    sys.exit(exit_code(code or 0))

@@ -1,7 +1,11 @@
-"""Taichi start-up: pick the backend once per process."""
+"""Taichi start-up: pick the backend once per process, keep the compiled kernels on disk, and
+say on stderr what compiles and for how long."""
 import contextlib
 import io
+import json
+import os
 import sys
+import time
 
 import taichi as ti
 
@@ -55,6 +59,9 @@ def _plain_method(cls, name):
 def init(arch="auto", log=sys.stderr, **kw):
     """'auto' takes CUDA where a device answers, else the CPU (Vulkan on a software driver
     would be slower than the CPU backend). An explicit choice that cannot start is an error."""
+    # Taichi's default of 100 MB with least-recently-used eviction drops kernels of one scene
+    # while another compiles (the suite's 1 GiB, tests/conftest.py; an i32 of bytes)
+    os.environ.setdefault("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", str(1 << 30))
     want = {"cpu": [ti.cpu], "gpu": [ti.gpu], "cuda": [ti.cuda], "vulkan": [ti.vulkan],
             "auto": [ti.cuda, ti.cpu] if _has_cuda_driver() else [ti.cpu]}[arch]
     for a in want:
@@ -68,10 +75,161 @@ def init(arch="auto", log=sys.stderr, **kw):
                         **{"cfg_optimization": False, **kw})
             name = ti.lang.impl.current_cfg().arch.name
             print(f"taichi: arch={name}", file=log)
+            _watch_compiles()
             return name
         except Exception:   # noqa: BLE001 - taichi raises several kinds when a device is missing
             continue
     raise BackendUnavailable(f"--arch {arch}: that backend is not available on this machine")
+
+
+def cache_folder():
+    """Where Taichi keeps compiled kernels: TI_OFFLINE_CACHE_FILE_PATH, else its default."""
+    return os.environ.get("TI_OFFLINE_CACHE_FILE_PATH") or os.path.join(
+        os.path.expanduser("~"), ".cache", "taichi", "ticache")
+
+
+# ------------------------------------------------------------------ compile progress
+PREFIX = "tearcloth:"           # every progress line starts so (README: Start-up)
+SLOW = 0.5                      # a first launch this long (s) gets a progress line of its own
+_compile = {"seconds": 0.0, "kernels": 0, "active": []}
+
+
+def _watch_compiles():
+    """Time each kernel's first launch (Taichi compiles there, or loads it from its disk cache
+    and runs LLVM again: it prints nothing meanwhile). Kernel.launch_kernel is the one place
+    every kernel passes through; a later launch costs a set lookup."""
+    from taichi.lang.kernel_impl import Kernel
+    if getattr(Kernel.launch_kernel, "_timed", False):
+        return
+    launch, seen = Kernel.launch_kernel, set()
+
+    def timed(self, t_kernel, *args):
+        key = id(t_kernel)
+        if key in seen:
+            return launch(self, t_kernel, *args)
+        seen.add(key)
+        t0 = time.perf_counter()
+        try:
+            return launch(self, t_kernel, *args)
+        finally:
+            dt = time.perf_counter() - t0
+            _compile["seconds"] += dt
+            _compile["kernels"] += 1
+            if dt > SLOW and _compile["active"]:
+                _compile["active"][-1].compiled(self.func.__name__, dt)
+    timed._timed = True
+    Kernel.launch_kernel = timed
+
+
+def compile_seconds():
+    """Seconds spent in kernels' first launches in this process so far."""
+    return _compile["seconds"]
+
+
+def say(text, log=None):
+    """One progress line on stderr, starting with PREFIX. On a terminal it first clears the
+    line a progress bar may hold (ui.record.Progress redraws it); elsewhere it is a plain line."""
+    log = log if log is not None else sys.stderr
+    clear = "\r\x1b[K" if getattr(log, "isatty", lambda: False)() else ""
+    print(f"{clear}{PREFIX} {text}", file=log, flush=True)
+
+
+def kernels(n):
+    return f"{n} kernel" + ("" if n == 1 else "s")
+
+
+class Compiling:
+    """`with Compiling(what, key):` around the code whose first run compiles a set of kernels
+    (a cloth's first frame, say): a line before, with how long the same set took last time on
+    this machine (cold: compiled; warm: loaded from the disk cache and run through LLVM again),
+    a line for each kernel that takes over SLOW seconds (how far along), and a line after.
+    Estimates live beside Taichi's cache, in tearcloth-compile-times.json."""
+
+    def __init__(self, what, key, log=None):
+        self.what, self.key, self.log = what, key, log
+
+    def __enter__(self):
+        self.t0, self.c0, self.k0 = time.perf_counter(), _compile["seconds"], _compile["kernels"]
+        self.last = _estimates().get(self.key)
+        say(f"compiling {self.what}: {self.hint(self.key)}", self.log)
+        _compile["active"].append(self)
+        return self
+
+    @staticmethod
+    def hint(key):
+        """How long the set filed under key took last time, in words."""
+        last = _estimates().get(key)
+        return (f"about {last['seconds']:.0f} s last time ({kernels(last['kernels'])})" if last
+                else "the first time on this machine, up to a few minutes")
+
+    def compiled(self, name, seconds):
+        done = _compile["kernels"] - self.k0
+        of = f"/{self.last['kernels']}" if self.last else ""
+        left = self.last and self.last["seconds"] - (time.perf_counter() - self.t0)
+        left = f", about {left:.0f} s to go" if left and left > 1 and done < self.last["kernels"] else ""
+        say(f"  {name}: {seconds:.1f} s (kernel {done}{of}{left})", self.log)
+
+    def __exit__(self, kind, value, tb):
+        _compile["active"].remove(self)
+        took = _compile["seconds"] - self.c0
+        n = _compile["kernels"] - self.k0
+        if kind is None:
+            wall = time.perf_counter() - self.t0
+            say(f"ready: {self.what}: {kernels(n)} in {took:.1f} s ({wall:.1f} s in all)",
+                self.log)
+            if n:
+                _estimates(self.key, {"seconds": round(took, 1), "kernels": n})
+        return False
+
+
+def _estimates(key=None, value=None):
+    """The file of last compile times; with key and value, records one (best effort: a
+    read-only cache folder only loses the estimate)."""
+    path = os.path.join(cache_folder(), "tearcloth-compile-times.json")
+    try:
+        with open(path) as f:
+            known = json.load(f)
+    except (OSError, ValueError):
+        known = {}
+    if key is not None:
+        known[key] = value
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            tmp = f"{path}.{os.getpid()}"
+            with open(tmp, "w") as f:
+                json.dump(known, f, indent=0, sort_keys=True)
+            os.replace(tmp, path)
+        except OSError:
+            pass
+    return known
+
+
+# ------------------------------------------------------------------ ending cleanly
+EXIT_TERMINATED = 143           # 128 + SIGTERM, as a shell reports a terminated program
+_terminated = []
+
+
+def end_cleanly_on_sigterm():
+    """SIGTERM ends the program as Ctrl-C does, with a KeyboardInterrupt: the video so far
+    closed and playable (ui.record.interrupt_after holds both back while a frame is written),
+    the input recording saved, and Taichi's disk cache written (Taichi writes it only when the
+    program ends normally, so a killed start-up compiled everything again next time);
+    exit_code() then says 143. Taichi holds the GIL while it compiles: the signal takes effect
+    when the kernel being compiled is done."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def on_term(*_):
+        _terminated.append(True)
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, on_term)
+
+
+def exit_code(code):
+    """The exit code for an interrupted run: 143 if SIGTERM ended it, else the code given."""
+    return EXIT_TERMINATED if _terminated and code == 130 else code
 
 
 def _has_cuda_driver():

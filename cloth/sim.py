@@ -24,6 +24,7 @@ from .model import Family, Features, Model
 from .params import LiveParams, family_stiffness
 from .passes import SPEED_LIMIT, Physics
 from .physics import stiffness_np
+from .runtime import Compiling
 from .state import State
 from .tearing.fray import YARN
 from .views import Views
@@ -80,6 +81,7 @@ class Cloth:
             if hasattr(s, "ready"):
                 s.ready()
         self.frame, self.topology_version = 0, -1
+        self._first_frame = True
         self.reset()
 
     def close(self):
@@ -198,7 +200,12 @@ class Cloth:
 
     def step(self):
         """Advance one frame (substeps x dt). Raises Unstable in the frame the state turns
-        non-finite. Wind takes the cloth's normals at the frame's start (seed eq. 3)."""
+        non-finite. Wind takes the cloth's normals at the frame's start (seed eq. 3). The
+        first frame compiles the solver's kernels, and says so on stderr (runtime.Compiling)."""
+        if self._first_frame:
+            self._first_frame = False
+            with Compiling(self.describe(), self.compile_key()):
+                return self.step()
         sc = self.live.scene
         bad = self.run_substeps(sc.substeps)
         self.frame += 1
@@ -233,6 +240,23 @@ class Cloth:
             bad = self.physics.find_nonfinite()
         self.hand.end_frame()
         return bad
+
+    def compiles_next(self):
+        """Does the next frame compile the solver's kernels (the first frame of this cloth)?"""
+        return self._first_frame
+
+    def describe(self):
+        """What a first frame compiles, in words: "the tear scene (72 x 72, lanes x16 serial)"."""
+        n = self.top.n
+        return f"the {self.live.scene.name} scene ({n} x {n}, {self.path()})"
+
+    def compile_key(self):
+        """What decides which kernels a frame compiles, as one line (runtime.Compiling's
+        estimates are filed under it)."""
+        sc = self.live.scene
+        return "|".join(str(v) for v in (sc.name, self.top.n, sc.integrator, self.path(),
+                                          self.real, self.interactive, self.features,
+                                          ti.lang.impl.current_cfg().arch.name))
 
     # ---------------------------------------------------------------- interaction
     def particle_at(self, u, v):

@@ -21,6 +21,15 @@ os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", os.path.join(
 os.environ.setdefault("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", str(1 << 30))    # bytes (an i32)
 init("cpu", log=open(os.devnull, "w"))
 
+# In CI (.ci/run installs Vulkan, Xvfb and xdotool) a test that would skip for want of them fails:
+# a broken install must not pass as a skip.
+IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+
+def skip_or_fail(reason):
+    """Skip a test that cannot run on this machine (no Vulkan driver, no Xvfb); fail in CI."""
+    (pytest.fail if IN_CI else pytest.skip)(reason + (" (CI=true: a failure)" if IN_CI else ""))
+
 
 @pytest.fixture(scope="module", autouse=True)
 def fresh_taichi_program():

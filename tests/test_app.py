@@ -12,13 +12,16 @@ import numpy as np
 import pytest
 
 import scenes
-from conftest import ROOT
+from conftest import ROOT, skip_or_fail
 from ui import camera as cam_mod
 from ui import render
 
-pytestmark = pytest.mark.skipif(
-    not (shutil.which("Xvfb") and shutil.which("xdotool")),
-    reason="needs Xvfb and xdotool (apt-get install xvfb xdotool)")
+
+
+@pytest.fixture(autouse=True)
+def xvfb_and_xdotool():
+    if not (shutil.which("Xvfb") and shutil.which("xdotool")):
+        skip_or_fail("needs Xvfb and xdotool (apt-get install xvfb xdotool)")
 
 
 @pytest.fixture
@@ -30,7 +33,7 @@ def display():
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.5)
     if xvfb.poll() is not None:
-        pytest.skip("Xvfb did not start")
+        skip_or_fail("Xvfb did not start")
     yield f":{num}"
     xvfb.terminate()
     xvfb.wait()
@@ -68,7 +71,7 @@ def launch(display, stats, *args, rows=10):
     if p.poll() is not None:
         err = p.communicate()[1]
         if "Vulkan" in err:
-            pytest.skip(f"no Vulkan driver for GGUI: {err.strip().splitlines()[-1]}")
+            skip_or_fail(f"no Vulkan driver for GGUI: {err.strip().splitlines()[-1]}")
         pytest.fail(f"the app exited early: {err}")
     wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"], env=env,
                          capture_output=True, text=True, timeout=30).stdout.split()[0]
@@ -164,3 +167,23 @@ def test_drag_in_a_real_window_tears_the_cloth_and_replays(display, tmp_path):
     skip = {"sim_ms", "render_ms"}
     for a, b in zip(live, again):
         assert {k: v for k, v in a.items() if k not in skip} == {k: v for k, v in b.items() if k not in skip}
+
+
+def test_sigterm_ends_the_app_as_escape_does(display, tmp_path):
+    # exit code 143, the input recording saved, and the window said what it compiled after
+    # drawing the cloth once (the first frame shows before the solver compiles)
+    stats, rec = tmp_path / "app.jsonl", tmp_path / "input.jsonl"
+    p, env, wid = launch(display, stats, "--width", "640", "--height", "480", "--record-input", str(rec))
+    try:
+        p.send_signal(signal.SIGTERM)
+        err = p.communicate(timeout=60)[1]
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 143, err
+    assert "Traceback" not in err
+    said = [ln for ln in err.splitlines() if ln.startswith("tearcloth:")]
+    assert said[0] == "tearcloth: window: the first frame is drawn", err
+    assert said[1].startswith("tearcloth: compiling the tear scene (72 x 72"), err
+    head = json.loads(rec.read_text().splitlines()[0])
+    assert head["frames"] >= len(lines(stats)) >= 10

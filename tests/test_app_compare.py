@@ -5,7 +5,7 @@ row by row while the drag tears them."""
 import numpy as np
 
 import scenes
-from tests.test_app import display, drag_down, launch, lines, pytestmark, release_and_quit  # noqa: F401
+from tests.test_app import display, drag_down, launch, lines, release_and_quit, xvfb_and_xdotool  # noqa: F401
 from helpers import small_tear
 from ui import camera as cam_mod
 from ui import render

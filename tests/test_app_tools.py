@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import scenes
-from conftest import ROOT
-from test_app import STARTUP_S, display, lines, pytestmark, window_pixel  # noqa: F401  (fixture, skip mark)
+from conftest import ROOT, skip_or_fail
+from test_app import STARTUP_S, display, lines, window_pixel, xvfb_and_xdotool  # noqa: F401  (fixtures)
 
 W, H = 640, 480
 
@@ -42,7 +42,7 @@ class App:
         if self.p.poll() is not None and self.p.returncode != 0:
             err = self.p.stderr.read()
             if "Vulkan" in err:
-                pytest.skip(f"no Vulkan driver for GGUI: {err.strip().splitlines()[-1]}")
+                skip_or_fail(f"no Vulkan driver for GGUI: {err.strip().splitlines()[-1]}")
             pytest.fail(f"the app exited: {err}")
 
     def xd(self, *a):

@@ -89,17 +89,17 @@ def test_the_window_bench_times_a_scene_in_the_window_and_in_the_benchmark():
     import shutil
     import subprocess
     import sys
-    from conftest import ROOT
+    from conftest import ROOT, skip_or_fail
     bad = subprocess.run([sys.executable, "-m", "bench.window", "--scenes", "nope"], cwd=ROOT,
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "unknown scene 'nope'" in bad.stderr
     assert bad.stderr.count("\n") == 1
     if not shutil.which("Xvfb"):
-        pytest.skip("needs Xvfb")
+        skip_or_fail("needs Xvfb")
     r = subprocess.run([sys.executable, "-m", "bench.window", "--scenes", "hanging", "--frames", "5",
                         "--rounds", "2"], cwd=ROOT, capture_output=True, text=True, timeout=600)
     if "wrote no frames" in r.stdout and "Vulkan" in r.stdout:
-        pytest.skip("no Vulkan driver for GGUI")
+        skip_or_fail("no Vulkan driver for GGUI")
     assert r.returncode == 0, r.stdout + r.stderr
     m = re.search(r"hanging: window sim / --bench, medians of 5 frames: ([\d.]+) / ([\d.]+) ms = "
                   r"([\d.]+)x, ([\d.]+) / ([\d.]+) ms = ([\d.]+)x; median ratio ([\d.]+)x", r.stdout)

@@ -163,6 +163,33 @@ def test_ctrl_c_in_the_middle_of_a_frame_write_lets_the_write_finish():
         signal.signal(signal.SIGINT, inherited)
 
 
+def test_sigterm_in_the_middle_of_a_frame_write_lets_the_write_finish():
+    # main.py turns SIGTERM into Ctrl-C's KeyboardInterrupt (exit code 143): held back as Ctrl-C
+    # is, even where Ctrl-C itself is ignored (a job started in the background)
+    import threading
+    from cloth import runtime
+    from ui import record
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach only the main thread")
+    done = []
+
+    class Writer:
+        def append_data(self, image):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+            done.append(image)
+    inherited = signal.getsignal(signal.SIGTERM), signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        runtime.end_cleanly_on_sigterm()
+        with pytest.raises(KeyboardInterrupt):
+            record.append_frame(Writer(), "frame")
+        assert done == ["frame"] and runtime.exit_code(130) == 143 and runtime.exit_code(0) == 0
+    finally:
+        signal.signal(signal.SIGTERM, inherited[0])
+        signal.signal(signal.SIGINT, inherited[1])
+        runtime._terminated.clear()
+
+
 def test_bench_scene_writes_the_contract_json(run_main, tmp_path):
     path = tmp_path / "b.json"
     r = run_main("--bench", "--scene", "hanging", "--frames", "5", "--json", str(path))

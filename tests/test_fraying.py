@@ -4,6 +4,8 @@ import dataclasses
 
 import numpy as np
 import pytest
+
+from conftest import skip_or_fail
 import taichi as ti
 
 import scenes
@@ -173,7 +175,7 @@ def test_rendered_yarns_show_the_weft_colour_at_the_rip(ripped, renderer, tmp_pa
     try:
         r = (render.SoftwareRenderer if renderer == "software" else render.GGUIRenderer)(fr, 320, 240)
     except RuntimeError as e:
-        pytest.skip(f"GGUI needs a Vulkan driver: {e}")
+        skip_or_fail(f"GGUI needs a Vulkan driver: {e}")
     cam = render.make_camera(c.params)
     fr.update()
     img = r.render(cam)

@@ -3,6 +3,8 @@ shader variant a frame (ui/ggui_fix.py), so resident memory stays flat while fra
 import numpy as np
 import pytest
 
+from conftest import skip_or_fail
+
 import scenes
 from cloth import Cloth
 from helpers import small, small_tear
@@ -32,7 +34,7 @@ def test_ggui_frames_do_not_grow_resident_memory():
     try:
         r = render.GGUIRenderer(fr, 160, 120)
     except RuntimeError as e:
-        pytest.skip(f"GGUI needs a Vulkan driver: {e}")
+        skip_or_fail(f"GGUI needs a Vulkan driver: {e}")
     cam = render.make_camera(c.scene)
     for _ in range(60):                  # warm up: pipelines, allocator pools
         fr.update()

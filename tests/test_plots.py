@@ -7,6 +7,8 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 
+from conftest import skip_or_fail
+
 import scenes
 from cloth import Cloth
 from helpers import small_tear
@@ -99,7 +101,7 @@ def test_window_canvas_draws_the_same_curves(tmp_path):
     try:
         r = render.GGUIRenderer(fr, W, H)
     except RuntimeError as e:
-        pytest.skip(f"no Vulkan for GGUI: {e}")
+        skip_or_fail(f"no Vulkan for GGUI: {e}")
     lp = LivePlots()
     for _ in range(30):
         c.step()
@@ -121,7 +123,7 @@ def test_window_plots_do_not_grow_resident_memory():
     try:
         r = render.GGUIRenderer(fr, 160, 120)
     except RuntimeError as e:
-        pytest.skip(f"no Vulkan for GGUI: {e}")
+        skip_or_fail(f"no Vulkan for GGUI: {e}")
     cam, lp = render.make_camera(c.scene), LivePlots()
     for k in range(260):
         if k < 60:

@@ -7,6 +7,8 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 
+from conftest import skip_or_fail
+
 import scenes
 from cloth import Cloth
 from cloth.script import DragScript
@@ -23,7 +25,7 @@ def ggui_or_skip(frame, w, h):
     try:
         return render.GGUIRenderer(frame, w, h)
     except RuntimeError as e:
-        pytest.skip(f"GGUI needs a Vulkan driver (mesa-vulkan-drivers): {e}")
+        skip_or_fail(f"GGUI needs a Vulkan driver (mesa-vulkan-drivers): {e}")
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from conftest import skip_or_fail
+
 import scenes
 from cloth import Cloth
 from cloth.script import DragScript
@@ -164,7 +166,7 @@ def test_background_shows_through_a_tear(which):
     try:
         r = (render.SoftwareRenderer if which == "software" else render.GGUIRenderer)(fr, 200, 150)
     except RuntimeError as e:
-        pytest.skip(f"GGUI needs a Vulkan driver: {e}")
+        skip_or_fail(f"GGUI needs a Vulkan driver: {e}")
     cam = render.make_camera(sc)
     whole = r.render(cam)
     cut_across(c, 8)

@@ -41,11 +41,11 @@ CUT_RADIUS = 0.75           # grid spacings around the cursor's hit whose spring
 
 
 class App:
-    def __init__(self, scene, args, sets=(), copies=None):
-        self.args = args
+    def __init__(self, scene, args, sets=(), copies=None, hidden=False):
+        self.args, self.hidden = args, hidden
         try:
             self.window = ti.ui.Window(f"Tearcloth - {scene.name}", (args.width, args.height),
-                                       vsync=True)
+                                       vsync=not hidden, show_window=not hidden)
         except RuntimeError as e:
             raise SystemExit(f"main.py: error: cannot open a window ({e}); on a machine "
                              f"without a display use --headless --out FILE.mp4") from None
@@ -60,6 +60,8 @@ class App:
         self.video, self.video_path = None, None
         self.last_stats = None
         self.unstable = None            # the instability report, shown in the window
+        self.compile_note = None        # what the next frame compiles (before_compile)
+        self.drawn = False              # a frame shown yet (the start-up bench reads the line)
         self.plots = args.plots and self.make_plots()
         self.view_for(self.session.cloth)
 
@@ -224,8 +226,29 @@ class App:
             self.grab = None
 
     # ---------------------------------------------------------------- panel
+    def before_compile(self, s):
+        """A cloth's first frame compiles its solver (seconds warm, minutes cold) and the window
+        cannot redraw meanwhile (Taichi holds the GIL): draw the cloth once first, with a note
+        of what compiles, then step. No input event: the motion does not depend on it."""
+        cloths = self.copies.cloths if self.copies else [s.cloth]
+        waiting = [c for c in cloths if c.compiles_next()]
+        if not waiting or self.paused and not self.step_once:
+            self.compile_note = None
+            return False
+        if self.compile_note:           # drawn once: compile now (the next frame's step)
+            return False
+        from cloth.runtime import Compiling
+        c = waiting[0]
+        self.compile_note = (f"compiling {c.describe()}: {Compiling.hint(c.compile_key())}; "
+                             f"the window waits until it is done")
+        return True
+
     def draw_panel(self):
         gui = self.window.get_gui()
+        if self.compile_note:
+            with gui.sub_window("Compiling", 0.3, 0.02, 0.68, 0.1):
+                for part in wrap(self.compile_note, 90):
+                    gui.text(part)
         sc = self.cloth.params
         if self.unstable:                    # the report, where the user looks, reset one key away
             with gui.sub_window("Unstable", 0.3, 0.02, 0.68, 0.16):
@@ -374,25 +397,31 @@ class App:
         self.video = record.open_writer(self.video_path, self.cloth.scene.fps)
 
     # ---------------------------------------------------------------- loop
-    def run(self):
+    def run(self, frames=None):
+        """The window's loop until Escape or the close button (or `frames` passes of it)."""
         w, s = self.window, self.session
         last = time.perf_counter()
         orbit_sent = None
         try:
-            while w.running:
+            while w.running and (frames is None or frames > 0):
+                frames = frames and frames - 1
                 s = self.session            # (a lesson from the panel brings another)
                 self.step_once = False
-                self.handle_keys()
+                if not self.hidden:         # (a hidden window has no events)
+                    self.handle_keys()
                 if s.cloth is not self.shown or s.starts != self.shown_starts:   # reset, scene
                     self.view_for(s.cloth)
-                self.handle_mouse()
+                if not self.hidden:
+                    self.handle_mouse()
                 o = self.orbit.to_dict()
                 if o != orbit_sent:
                     s.apply("camera", orbit=o)
                     orbit_sent = o
                 t0 = time.perf_counter()
                 stepped = False
-                if self.substeps_asked:
+                if self.before_compile(s):
+                    pass                    # this frame draws the cloth and says what compiles
+                elif self.substeps_asked:
                     stepped = self.step_substeps(self.substeps_asked)
                     self.substeps_asked = 0
                 elif not self.paused or self.step_once:
@@ -419,7 +448,14 @@ class App:
                 if self.video:
                     record.append_frame(self.video, render._to_rgb8(w.get_image_buffer_as_numpy()))
                 self.draw_panel()
-                w.show()
+                if self.hidden:             # (offscreen: show() would crash; this renders)
+                    w.get_image_buffer_as_numpy()
+                else:
+                    w.show()
+                if not self.drawn:
+                    self.drawn = True
+                    from cloth.runtime import say
+                    say("window: the first frame is drawn")
                 t2 = time.perf_counter()
                 self.sim_ms, self.render_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)
                 self.fps = 0.9 * self.fps + 0.1 / max(t2 - last, 1e-6)
@@ -458,3 +494,10 @@ def wrap(text, width):
 
 def run(scene, args, sets=(), copies=None):
     return App(scene, args, sets, copies).run()
+
+
+def precompile(scene, args):
+    """What `python main.py --scene NAME` compiles, in a hidden window: the cloth drawn, then
+    two frames (main.py --precompile runs this in a fresh process a scene, as the app starts,
+    so that the kernels go into Taichi's cache under the keys a start looks for)."""
+    return App(scene, args, hidden=True).run(frames=3)

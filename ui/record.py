@@ -25,21 +25,26 @@ def open_writer(path, fps):
 
 @contextlib.contextmanager
 def interrupt_after():
-    """Ctrl-C waits until the block is done, then raises. imageio's ffmpeg writer kills ffmpeg
-    when a KeyboardInterrupt lands inside its frame write (its generator sees a BaseException),
-    and a killed ffmpeg leaves an MP4 without its index: every frame lost, not one."""
-    old = signal.getsignal(signal.SIGINT) if threading.current_thread() is threading.main_thread() else None
-    if not callable(old):           # another thread, Ctrl-C ignored, or a handler outside Python
+    """Ctrl-C (and SIGTERM, which main.py turns into one) waits until the block is done, then
+    raises. imageio's ffmpeg writer kills ffmpeg when a KeyboardInterrupt lands inside its frame
+    write (its generator sees a BaseException), and a killed ffmpeg leaves an MP4 without its
+    index: every frame lost, not one."""
+    main = threading.current_thread() is threading.main_thread()
+    # a signal ignored (SIGINT in a shell's background job) or handled outside Python is left be
+    held = [n for n in (signal.SIGINT, signal.SIGTERM) if main and callable(signal.getsignal(n))]
+    if not held:
         yield
         return
-    caught = []
-    signal.signal(signal.SIGINT, lambda *_: caught.append(True))
+    old, caught = {n: signal.getsignal(n) for n in held}, []
+    for n in held:
+        signal.signal(n, lambda signum, _frame: caught.append(signum))
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
-    if caught:                      # the handler that was there gets it now
-        signal.raise_signal(signal.SIGINT)
+        for n in held:
+            signal.signal(n, old[n])
+    for n in dict.fromkeys(caught):     # the handler that was there gets it now
+        signal.raise_signal(n)
 
 
 def append_frame(writer, image):

@@ -1,0 +1,138 @@
+"""How long a new user waits: the app's window until the cloth is drawn and until it moves at
+full speed, and a headless recording's whole run, each cold (an empty Taichi cache of its own)
+and warm (the same command again, on that cache):
+
+    python -m bench.startup [--scene tear] [--frames 60] [--only app|headless]
+
+"Moving at full speed" is the first frame whose `sim_ms` is within 10 % of the median of the
+window's frames 20 to 60 (its warm speed). The app runs under Xvfb (GGUI on lavapipe) at its
+default 1024 x 768; the headless run is `main.py --headless --scene S --frames N --out x.mp4`.
+Each cache folder is new and removed afterwards: the user's own cache is not touched.
+"""
+import json
+import os
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import scenes
+
+from .common import Parser, start_xvfb
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MAIN = os.path.join(ROOT, "main.py")
+FULL, WARM_FROM, WARM_TO = 1.10, 20, 60
+
+
+def watch_app(scene, env, tmp, timeout):
+    """(seconds to the first drawn frame, seconds to full speed, median sim_ms) of one app
+    start, or a string saying why not."""
+    stats, err_path = os.path.join(tmp, "app.jsonl"), os.path.join(tmp, "app.err")
+    for p in (stats, err_path):
+        if os.path.exists(p):
+            os.remove(p)
+    err = open(err_path, "w")
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, MAIN, "--scene", scene, "--stats", stats],
+                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    drawn, arrived = None, []           # arrival time of each stats row
+    try:
+        while time.perf_counter() - t0 < timeout and proc.poll() is None:
+            time.sleep(0.05)
+            now = time.perf_counter() - t0
+            if drawn is None and "the first frame is drawn" in open(err_path).read():
+                drawn = now
+            try:
+                n = open(stats).read().count("\n")
+            except OSError:
+                n = 0
+            arrived += [now] * (n - len(arrived))
+            if len(arrived) >= WARM_TO:
+                break
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        err.close()
+    if len(arrived) < WARM_TO:
+        tail = open(err_path).read().strip().splitlines()
+        return f"the window wrote {len(arrived)} of {WARM_TO} frames ({(tail or ['no message'])[-1]})"
+    ms = [json.loads(x)["sim_ms"] for x in open(stats).read().splitlines()[:WARM_TO]]
+    warm = statistics.median(ms[WARM_FROM:])
+    first = next(k for k, m in enumerate(ms) if m <= FULL * warm)
+    return drawn, arrived[first], warm
+
+
+def time_headless(scene, frames, env, tmp):
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, MAIN, "--headless", "--scene", scene, "--frames",
+                        str(frames), "--out", os.path.join(tmp, "x.mp4")], env=env, cwd=ROOT,
+                       capture_output=True, text=True)
+    if r.returncode:
+        return f"exit code {r.returncode} ({(r.stderr.strip().splitlines() or ['no message'])[-1]})"
+    return time.perf_counter() - t0
+
+
+def main(argv=None):
+    ap = Parser(prog="python -m bench.startup", description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="tear", help="scene (default tear, the app's first)")
+    ap.add_argument("--frames", type=int, default=60, help="frames of the headless run (60)")
+    ap.add_argument("--only", choices=("app", "headless"), help="one of the two")
+    ap.add_argument("--timeout", type=float, default=900, help="seconds an app start may take")
+    a = ap.parse_args(argv)
+    if a.scene not in scenes.ORDER:
+        ap.error(f"unknown scene '{a.scene}'; known: {', '.join(scenes.ORDER)}")
+    if a.frames < 1:
+        ap.error("--frames at least 1")
+    tmp = tempfile.mkdtemp(prefix="tearcloth-startup-")
+    env = dict(os.environ, XDG_RUNTIME_DIR=os.environ.get("XDG_RUNTIME_DIR") or tmp)
+    print(f"load: {os.getloadavg()[0]:.2f} (1-minute average) on {os.cpu_count()} cpus at the start",
+          flush=True)
+    failed, xvfb = 0, None
+    try:
+        if a.only != "headless":
+            xvfb, display = start_xvfb(70)
+            if xvfb is None:
+                print(f"python -m bench.startup: {display}", file=sys.stderr)
+                return 2
+            cache = os.path.join(tmp, "cache-app")
+            for run in ("cold", "warm"):
+                got = watch_app(a.scene, dict(env, DISPLAY=display, TI_OFFLINE_CACHE_FILE_PATH=cache),
+                                tmp, a.timeout)
+                if isinstance(got, str):
+                    print(f"app {a.scene} {run}: {got}", flush=True)
+                    failed += 1
+                    break
+                drawn = f"{got[0]:.1f} s" if got[0] is not None else "never"
+                print(f"app {a.scene} {run}: cloth drawn {drawn}, moving at full speed {got[1]:.1f} s "
+                      f"(sim {got[2]:.1f} ms a frame)", flush=True)
+        if a.only != "app":
+            cache = os.path.join(tmp, "cache-headless")
+            for run in ("cold", "warm"):
+                got = time_headless(a.scene, a.frames, dict(env, TI_OFFLINE_CACHE_FILE_PATH=cache), tmp)
+                if isinstance(got, str):
+                    print(f"headless {a.scene} {run}: {got}", flush=True)
+                    failed += 1
+                    break
+                print(f"headless {a.scene} --frames {a.frames} {run}: whole run {got:.1f} s", flush=True)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    finally:
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait()
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

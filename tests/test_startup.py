@@ -1,0 +1,79 @@
+"""Start-up: what compiles is said on stderr (plain lines with a fixed prefix off a terminal),
+SIGTERM ends a run as Ctrl-C does (exit code 143, the video playable, Taichi's cache written),
+and --precompile files the kernels under the keys a later start looks for."""
+import glob
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import imageio.v2 as imageio
+
+from conftest import ROOT
+
+MAIN = os.path.join(ROOT, "main.py")
+
+
+def cached_kernels(folder):
+    return sorted(glob.glob(os.path.join(folder, "**", "*.tic"), recursive=True))
+
+
+def progress_lines(err):
+    return [ln for ln in err.splitlines() if ln.startswith("tearcloth:")]
+
+
+def test_sigterm_keeps_the_video_and_the_compiled_kernels(tmp_path):
+    cache, out, stats = tmp_path / "cache", tmp_path / "t.mp4", tmp_path / "s.jsonl"
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(cache))
+    p = subprocess.Popen([sys.executable, MAIN, "--headless", "--scene", "hanging", "--frames",
+                          "100000", "--out", str(out), "--width", "96", "--height", "64",
+                          "--stats", str(stats)], stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+    deadline = time.time() + 300
+    while time.time() < deadline and (not stats.exists() or len(stats.read_text().splitlines()) < 5):
+        time.sleep(0.2)
+    assert not cached_kernels(cache)            # Taichi writes its cache only as the program ends
+    p.send_signal(signal.SIGTERM)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 143, err
+    assert "Traceback" not in err and "interrupted" in err
+    n, rows = len(imageio.mimread(out)), len(stats.read_text().splitlines())
+    assert n >= 5 and rows <= n <= rows + 1     # the signal may land between the two writes
+    assert cached_kernels(cache)                # the next start loads them
+    said = progress_lines(err)
+    assert any("compiling the hanging scene (24 x 24" in ln for ln in said), err
+    assert any(ln.startswith("tearcloth: ready: the hanging scene") for ln in said), err
+    assert "\x1b" not in err                    # stderr is not a terminal: plain lines
+
+
+def test_precompile_files_what_a_start_looks_for(tmp_path):
+    cache = tmp_path / "cache"
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(cache))
+    r = subprocess.run([sys.executable, MAIN, "--precompile", "--scene", "hanging"], cwd=ROOT,
+                       env=env, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    said = progress_lines(r.stderr)
+    assert said == [ln for ln in r.stderr.splitlines() if ln.strip()], r.stderr   # only progress
+    assert said[0] == "tearcloth: precompile 1/2: the hanging scene for the app"
+    assert any(ln.startswith("tearcloth: precompile 2/2: the hanging scene for --headless") for ln in said)
+    assert said[-1].startswith("tearcloth: precompiled 2 of 2 in ") and str(cache) in said[-1]
+    estimates = json.load(open(cache / "tearcloth-compile-times.json"))
+    assert sorted(k.split("|")[5] for k in estimates) == ["False", "True"]   # the app, headless
+    filed = cached_kernels(cache)
+    assert filed
+    # a headless start and the app's (its hidden window) find every kernel in the cache: they
+    # file nothing new, and say how long the same compile took before
+    for args in (["--headless", "--scene", "hanging", "--frames", "2", "--out", str(tmp_path / "h.mp4")],
+                 ["--scene", "hanging", "--precompile-app"]):
+        again = subprocess.run([sys.executable, MAIN, *args], cwd=ROOT, env=env,
+                               capture_output=True, text=True, timeout=300)
+        assert again.returncode == 0, again.stderr
+        assert "last time" in again.stderr and "first time" not in again.stderr, again.stderr
+        assert cached_kernels(cache) == filed, args
+
+
+def test_precompile_goes_alone(run_main):
+    r = run_main("--precompile", "--headless", "--out", "x.mp4")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "--precompile" in r.stderr and "Traceback" not in r.stderr
