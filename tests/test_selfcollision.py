@@ -111,29 +111,54 @@ def flap_ids(c):
     return np.flatnonzero(np.linalg.norm(rest - rest[p], axis=1) <= d.radius)
 
 
-# Without self-collision the flap falls through the sheet on the AVX-512 machine the test was
-# written on; on an AVX2 one (tests/golden.py machine()) the rip's round-off leaves it folded
-# over its hinge at 5 cm (median of its held particles, frames 120-240): the contrast, not the
-# behaviour with self-collision on, depends on the CPU.
-FELL_THROUGH = pytest.mark.xfail(reason="the flap torn without self-collision can end folded, "
-                                 "not flat, depending on the CPU's round-off", strict=False)
+def sheet_crossings(sc, frames):
+    """Run the flap scene and count the flap's particles that go from above the sheet to
+    below it: the flap is what the hand lifted over 5 cm, the sheet what stayed under 2 cm;
+    a flap particle's side is the sign of its height over the mean height of the sheet's
+    particles within 1.5 spacings of it (in x and z), compared frame by frame once the hand has
+    carried the flap back over the sheet. Returns (cloth, crossings)."""
+    c = Cloth(sc)
+    script = DragScript(c, sc.drags)
+    xs = []
+    for _ in range(frames):
+        script.before_frame()
+        c.step()
+        xs.append(c.positions().astype(np.float64))
+    last = len(xs[-1])              # vertex splits add particles as the flap tears out
+    xs = np.array([np.vstack([x, np.full((last - len(x), 3), np.nan)]) for x in xs])
+    peak = np.nanmax(xs[:, :, 1], 0)
+    flap, sheet = np.flatnonzero(peak > 0.05), np.flatnonzero(peak < 0.02)
+    back = int(round(sc.drags[-1].end * sc.fps))           # the hand let go over the sheet
+    h = 1.5 * sc.size / (sc.n - 1)
+    sides = []
+    for x in xs[back:]:
+        d = np.linalg.norm(x[flap][:, None, [0, 2]] - x[sheet][None, :, [0, 2]], axis=2)
+        near = d < h
+        under = np.where(near.any(1), (near * x[sheet][None, :, 1]).sum(1) / np.maximum(near.sum(1), 1), np.nan)
+        sides.append(np.sign(x[flap, 1] - under))      # nan where no sheet is below (or yet)
+    sides = np.array(sides)
+    crossed = [(col[np.isfinite(col)][:-1] > 0) & (col[np.isfinite(col)][1:] < 0) for col in sides.T]
+    return c, sum(int(k.any()) for k in crossed)
 
 
-@pytest.mark.parametrize("on", [1, pytest.param(0, marks=FELL_THROUGH)])
+@pytest.mark.parametrize("on", [1, 0])
 def test_a_ripped_flap_lands_on_the_sheet_not_through_it(on):
+    # the count tells on from off on any CPU (without self-collision the flap can end folded
+    # over its hinge, not flat, so its height alone did not)
     sc = dataclasses.replace(scenes.load("flap"), self_collision=on).validate()
-    c = run(sc, 150)
+    c, crossings = sheet_crossings(sc, 150)
     assert c.tearing.breaks > 20                  # the hand ripped a flap out
     assert not mesh_problems(c)
     assert np.isfinite(c.positions()).all()
-    y = np.median(c.positions()[flap_ids(c), 1])
-    T = sc.self_gap_target
     if on:
+        assert crossings == 0, f"{crossings} flap particles went through the sheet"
+        T = sc.self_gap_target
+        y = np.median(c.positions()[flap_ids(c), 1])
         assert y > 0.5 * T, f"the flap lies at {y:.4f} m: in the sheet, not on it"
         gap, _ = closest_non_neighbours(c)
         assert gap >= 0.5 * T
     else:
-        assert y < 0.5 * T                       # without: it falls through to the ground
+        assert crossings >= 10, f"only {crossings} flap particles went through the sheet"
 
 
 def test_scenes_that_do_not_declare_it_compile_none_of_it():
