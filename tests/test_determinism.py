@@ -101,6 +101,34 @@ def test_parallel_and_serial_loops_agree_to_rounding(all_parallel, integrator, p
     assert np.abs(par.positions() - ser.positions()).max() < 1e-12
 
 
+def test_parallel_and_serial_lanes_agree_through_the_first_tear(all_parallel):
+    # the lanes' parallel and serial loops through the rip (float64): the same torn count every
+    # frame up to the first tear event and five frames past it, the same springs broken
+    import taichi as ti
+    sc = small(small_tear(), n=16)
+    runs = []
+    for threshold in (0, 10 ** 9):
+        for name in ("PARALLEL_MIN_HEAVY", "PARALLEL_MIN_LIGHT", "PARALLEL_MIN_LANES"):
+            setattr(model, name, threshold)
+        c = Cloth(sc, real=ti.f64)
+        script = DragScript(c, sc.drags)
+        torn, first = [], None
+        for f in range(90):
+            script.before_frame()
+            c.step()
+            torn.append(c.stats()["torn"])
+            if first is None and torn[-1]:
+                first = f
+            if first is not None and f == first + 5:
+                break
+        runs.append((c, torn, c.model.spring_alive.to_numpy().copy(), c.positions().copy()))
+    (par, tp, ap, xp), (ser, ts, as_, xs) = runs
+    assert "lanes" in ser.path() and " serial" in ser.path() and " serial" not in par.path()
+    assert tp == ts and tp[-1] > 0, (tp, ts)
+    assert np.array_equal(ap, as_)                      # the same springs broken
+    assert np.abs(xp - xs).max() < 1e-9
+
+
 def test_another_process_gives_the_same_torn_run():
     code = ("import sys; sys.path[:0] = ['tests', '.']; import conftest, test_determinism as t; "
             "print(t.digest(t.rip()))")

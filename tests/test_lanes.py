@@ -60,23 +60,54 @@ def test_the_comparison_would_see_a_wrong_spring_force():
     assert run(a, b, 20) > 1e-3
 
 
+def touching(c, sc):
+    """(particles on the ground, particles on a sphere) within the contact margin."""
+    x = c.positions().astype(np.float64)
+    near = sc.thickness + 1e-4
+    ground = int((x[:, 1] < sc.ground + near).sum()) if sc.ground is not None else 0
+    ball = sum(int((np.linalg.norm(x - s.center, axis=1) < s.radius + near).sum()) for s in sc.spheres)
+    return ground, ball
+
+
 def test_lanes_match_on_a_cloth_folding_over_the_ball():
+    # the cloth starts half a millimetre over the ball: its middle lies on it at once and the
+    # rest bends down around it over the 75 ms (strains of 1 % here)
     n = 32
     sc = small(scenes.load("drape"), n=n, size=(n - 1) / n, mass=float(n * n), kd=1e4 / n,
-               jitter=0.0, substeps=16, dt=4e-2 / 256)
+               jitter=0.0, substeps=16, dt=4e-2 / 256, origin=(-0.5, 0.3005, -0.5))
     a, b = both(sc)
     assert run(a, b, 30) < 1e-9
-    assert np.abs(a.positions()).max() > 0 and a.penetration() <= 1e-9
+    assert touching(a, sc)[1] >= 10, "the cloth does not lie on the ball"
+    assert a.spring_strains((0, 1)).max() > 5e-3, "it did not bend around the ball"
+    assert a.penetration() <= 1e-9
 
 
-def test_lanes_with_pins_ground_quadratic_drag_and_float32():
+def test_lanes_with_pins_and_quadratic_drag_in_float32_before_contact():
     sc = small(scenes.load("hanging"), n=33, strain_limit=0.0, ground=0.2, friction=0.5,
                spheres=(Sphere((0.0, 0.5, 0.3), 0.25),), substeps=64, dt=1 / 3840)
     a, b = both(sc, real=ti.f32)
     assert a.solver.lanes.W == 8        # 33 rows: five to a lane
-    # float32 rounding grows as the cloth swings onto the ball: close for the first frames
+    # the first 83 ms of the swing, before it reaches the ball (the next test has contact)
     assert run(a, b, 5) < 1e-5
-    assert a.penetration() <= 1e-6
+    assert touching(a, sc) == (0, 0)
+
+
+def test_lanes_match_where_the_cloth_lands_on_the_ground_and_a_ball():
+    # 1 cm over the ground with a small ball poking through it: the ball holds particles from
+    # the first frame, the sheet slaps onto the ground (friction 0.5) by the second; float64,
+    # where the two paths stay within 1e-12 m (float32 rounding, amplified by the impacts,
+    # reached 6e-5 m here)
+    sc = small(scenes.load("hanging"), n=33, strain_limit=0.0, ground=0.2, friction=0.5,
+               spheres=(Sphere((0.0, 0.2, 0.0), 0.06),), substeps=64, dt=1 / 3840,
+               origin=(-0.5, 0.21, -0.5))
+    a, b = both(sc)
+    seen = [0, 0]
+    for _ in range(5):
+        assert run(a, b, 1) < 1e-9
+        seen = [max(s, t) for s, t in zip(seen, touching(a, sc))]
+        assert a.penetration() <= 1e-9
+    assert seen[0] >= 100 and seen[1] >= 1, f"contacts (ground, ball): {seen}"
+    assert a.spring_strains((0, 1)).max() > 0.05
 
 
 def test_a_grabbed_frame_falls_back_and_the_state_carries_on():
@@ -165,10 +196,19 @@ def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path(integrator):
     # and 86 % and 101 % under XPBD at 40 and 20 substeps (README, Speed); so at least three
     # quarters; the mesh whole, nothing jitters
     sc, a, b, da, db = pulled(small_tear().tear_strain, integrator=integrator)
-    for _ in range(110):
+    first, S = None, a.spring_count      # the grid's springs (a split adds its own after them)
+    for f in range(110):
+        before = np.abs(a.positions() - b.positions()).max() if first is None else None
         for c, d in ((a, da), (b, db)):
             d.before_frame()
             c.step()
+        if first is None and (a.stats()["torn"] or b.stats()["torn"]):
+            # up to and through the first tear event: together, the same springs broken
+            first = f
+            assert before < 1e-9, f"apart before the first tear (frame {f}): {before:.2e} m"
+            assert a.stats()["torn"] == b.stats()["torn"]
+            assert np.array_equal(a.model.spring_alive.to_numpy()[:S], b.model.spring_alive.to_numpy()[:S])
+    assert first is not None
     ta, tb = a.stats()["torn"], b.stats()["torn"]
     assert tb > 20 and ta >= 0.75 * tb
     assert mesh_problems(a) == []
