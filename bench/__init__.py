@@ -8,4 +8,5 @@ they import like any other user (python main.py --bench ..., or python -m bench.
     bench.tearing        python -m bench.tearing: tearing idle against off, a scripted rip
     bench.stiff          python -m bench.stiff: 100x stiffer springs, one step a frame
     bench.taichi_example python -m bench.taichi_example: Taichi's own cloth example alone
+    bench.startup        python -m bench.startup: a new user's wait, cold and warm (the window, a recording)
 """

@@ -19,6 +19,7 @@ import sys
 import tempfile
 import time
 
+import cloth  # noqa: F401  (quiet Taichi start-up: before bench.common imports taichi)
 import scenes
 
 from .common import Parser, start_xvfb
