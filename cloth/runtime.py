@@ -121,11 +121,6 @@ def _watch_compiles():
     Kernel.launch_kernel = timed
 
 
-def compile_seconds():
-    """Seconds spent in kernels' first launches in this process so far."""
-    return _compile["seconds"]
-
-
 def say(text, log=None):
     """One progress line on stderr, starting with PREFIX. On a terminal it first clears the
     line a progress bar may hold (ui.record.Progress redraws it); elsewhere it is a plain line."""
@@ -151,14 +146,14 @@ class Compiling:
     def __enter__(self):
         self.t0, self.c0, self.k0 = time.perf_counter(), _compile["seconds"], _compile["kernels"]
         self.last = _estimates().get(self.key)
-        say(f"compiling {self.what}: {self.hint(self.key)}", self.log)
+        say(f"compiling {self.what}: {self.hint(self.key, self.last)}", self.log)
         _compile["active"].append(self)
         return self
 
     @staticmethod
-    def hint(key):
-        """How long the set filed under key took last time, in words."""
-        last = _estimates().get(key)
+    def hint(key, last=None):
+        """How long the set filed under key took last time (`last`, if read already), in words."""
+        last = last or _estimates().get(key)
         return (f"about {last['seconds']:.0f} s last time ({kernels(last['kernels'])})" if last
                 else "the first time on this machine, up to a few minutes")
 

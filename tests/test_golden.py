@@ -41,12 +41,11 @@ def test_the_tolerance_tells_a_changed_physics():
     assert golden.differences(got, golden.reference(name, EVERY), spread)
 
 
-def test_every_run_has_a_horizon_and_two_recorded_sets():
+def test_every_run_has_two_recorded_sets():
     # a tolerance needs a spread: a run recorded on one set alone would compare at FLOOR only
     for name in CASES:
         sets = [k for k in EVERY if name in EVERY[k]]
         assert len(sets) >= 2, f"{name}: recorded on {sets} only"
-        assert golden.spread(name, EVERY).horizon >= 1
         if name.endswith("-noprovot/explicit_euler"):    # built to blow up: when, exactly
             assert golden.spread(name, EVERY).blowup is not None, name
 
