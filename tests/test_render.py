@@ -12,6 +12,7 @@ from conftest import skip_or_fail
 import scenes
 from cloth import Cloth
 from cloth.script import DragScript
+from helpers import small_tear
 from ui import render
 
 BG = np.array(render.BACKGROUND) * 255
@@ -59,7 +60,92 @@ def test_ggui_and_software_draw_the_same_picture(swung):
     iou = (ma & mb).sum() / (ma | mb).sum()
     assert 0.03 < ma.mean() < 0.6
     assert iou > 0.85, f"coverage overlap {iou:.2f}"
-    assert np.abs(a.astype(float) - b.astype(float)).mean() < 12
+    # both interpolate the same lit vertex colours: apart only where a triangle's edge falls
+    # on a pixel centre differently (before the vertices were lit: a mean of 12 was allowed)
+    d = np.abs(a.astype(int) - b.astype(int)).max(-1)
+    assert d.mean() < 1.0 and np.percentile(d, 99) <= 2, (d.mean(), np.percentile(d, 99))
+
+
+def test_the_vertex_lighting_draws_the_per_pixel_picture():
+    """The renderers light the vertices and interpolate the colour (Frame.light_vertices; lit at
+    every pixel, GGUI's shader cost lavapipe 38 ms a window filled). Against the same picture
+    lit at every pixel (the software renderer's reference): apart where a checker edge or a
+    fold crosses a triangle, under a level on average. (Measured at 320 x 240: mean 0.17,
+    99th percentile 3 levels of 255.)"""
+    c = Cloth(small_tear())
+    script = DragScript(c, c.scene.drags)
+    for _ in range(30):                 # pulled: folds and a tear
+        script.before_frame()
+        c.step()
+    fr = render.Frame(c)
+    fr.update()
+    cam = render.make_camera(c.scene)
+    a = render.SoftwareRenderer(fr, 320, 240).render(cam)
+    b = render.SoftwareRenderer(fr, 320, 240, per_pixel=True).render(cam)
+    unlit = fr.lit.to_numpy()
+    fr.lit.copy_from(fr.col)            # (the albedo alone: what the comparison tells apart)
+    flat = render.SoftwareRenderer(fr, 320, 240).render(cam)
+    fr.lit.from_numpy(unlit)
+    d = np.abs(a.astype(int) - b.astype(int)).max(-1)
+    assert cloth_mask(a).mean() > 0.05
+    assert d.mean() < 1.0 and np.percentile(d, 99) <= 4, (d.mean(), np.percentile(d, 99))
+    print(f"vertex against pixel lighting: mean {d.mean():.3f}, 99th percentile {np.percentile(d, 99)}")
+    assert np.abs(flat.astype(int) - b.astype(int)).max(-1)[cloth_mask(b)].mean() > 10
+
+
+STILL_PICTURE = """
+import sys
+import numpy as np
+import taichi as ti
+from cloth.runtime import init
+init("cpu")
+import scenes
+from ui import geometry, render
+
+sc = scenes.load("drape")
+pos, nrm, col, tri = geometry.static_meshes(sc)
+
+
+@ti.data_oriented
+class Still(render.LitVertices):
+    def __init__(self):
+        self.make_vertices(len(pos))
+        self.pos.from_numpy(pos)
+        self.nrm.from_numpy(nrm)
+        self.col.from_numpy(col)
+        self.idx = ti.field(ti.i32, tri.size)
+        self.idx.from_numpy(tri.ravel())
+        self.light_at, self.drawn_vertices, self.triangle_count = render.light_position(sc), len(pos), len(tri)
+
+
+fr = Still()
+fr.light()
+np.save(sys.argv[1], render.GGUIRenderer(fr, 160, 120).render(render.make_camera(sc)))
+print(ti.ui.Window.__name__)
+"""
+
+
+def test_the_colour_only_fragment_shader_draws_what_the_stock_shader_draws(tmp_path):
+    """ui/ggui_fix.py's Mesh fragment shader writes the vertex colour; Taichi's stock one, with
+    no point light and a white ambient (as GGUIRenderer draws), computes the same colour: the
+    ground and the ball of `drape`, each drawn by both, are the same bits."""
+    import subprocess
+    import sys
+    from conftest import ROOT
+    got = {}
+    for stock in (False, True):
+        env = dict(os.environ, TEARCLOTH_STOCK_GGUI="1") if stock else \
+            {k: v for k, v in os.environ.items() if k != "TEARCLOTH_STOCK_GGUI"}
+        out = tmp_path / f"{stock}.npy"
+        r = subprocess.run([sys.executable, "-c", STILL_PICTURE, str(out)], cwd=ROOT, env=env,
+                           capture_output=True, text=True, timeout=300)
+        if r.returncode != 0 and "Vulkan" in r.stderr:
+            skip_or_fail(f"GGUI needs a Vulkan driver: {r.stderr.strip().splitlines()[-1]}")
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.split()[-1] == ("Window" if stock else "LeakFreeWindow")
+        got[stock] = np.load(out)
+    assert cloth_mask(got[False]).mean() > 0.3          # the ground and the ball
+    assert np.array_equal(got[False], got[True])
 
 
 def test_camera_moves_the_picture(swung):

@@ -172,7 +172,7 @@ def widen(camera, scene, copies, aspect):
 
 
 @ti.data_oriented
-class CompareFrame:
+class CompareFrame(render.LitVertices):
     """What the renderers draw for the copies: every copy's cloth shifted by its offset, then
     the static geometry (colliders and pins a copy, one ground), in one mesh."""
 
@@ -180,7 +180,7 @@ class CompareFrame:
         self.copies = copies
         cloths = copies.cloths
         sc = cloths[0].scene
-        self.light = render.light_position(sc)
+        self.light_at = render.light_position(sc)
         self.base, n = [], 0
         for c in cloths:
             self.base.append(n)
@@ -208,9 +208,7 @@ class CompareFrame:
                 self.yarns[k] = render.YarnSlot(c, vb, tb)
                 vb, tb = vb + self.yarns[k].v_room, tb + self.yarns[k].t_room
         self.vertex_count, self.triangle_count = vb, self.base_triangles
-        self.pos = ti.Vector.field(3, ti.f32, self.vertex_count)
-        self.nrm = ti.Vector.field(3, ti.f32, self.vertex_count)
-        self.col = ti.Vector.field(3, ti.f32, self.vertex_count)
+        self.make_vertices(self.vertex_count)
         self.idx = ti.field(ti.i32, max(1, 3 * tb))
         pad, room = np.zeros((n, 3), np.float32), np.zeros((vb - first, 3), np.float32)
         if parts:
@@ -257,6 +255,7 @@ class CompareFrame:
         # the yarn rooms up to the last one in use (an unused room's zeros draw nothing)
         used = [y.tbase + y.triangles for y in self.yarns.values() if y.triangles]
         self.triangle_count = max([self.base_triangles] + used)
+        self.light()
 
     rooms = property(lambda self: self.yarns)
 

@@ -1,15 +1,22 @@
-"""GGUI 1.7.4 on the software Vulkan driver (lavapipe, Mesa 22.3) grew resident memory by about
-0.3 MB for every scene.mesh() drawn, 9 MB a second at 30 frames a second: GGUI builds a new
-mesh renderable every frame and binds the cached pipeline afresh; lavapipe then specialises
-the vertex shader on the uniform its `if` tests, compiles a new variant with LLVM and never
-frees it (counted: two compiles a frame; heaptrack: the blocks live on lavapipe's queue thread).
-The vertex shader without that branch (the same colour, chosen by OpSelect) gives lavapipe
-nothing to specialise: memory stays flat, the pictures are bit for bit the same.
+"""GGUI 1.7.4's Mesh shaders, rewritten for the software Vulkan driver (lavapipe, Mesa 22.3);
+the installed wheel is not touched: `LeakFreeWindow` is ti.ui.Window reading its shaders from a
+private copy of Taichi's shaders folder, and it replaces ti.ui.Window on import, so the app's
+window and the offscreen renderer both use it. Two rewrites, each checked against the stock
+shader's shape (another Taichi: a warning, and that shader stays stock):
 
-`LeakFreeWindow` is ti.ui.Window reading its shaders from a private copy of Taichi's shaders
-folder in which Mesh_vk_vert.spv is rewritten so (the installed wheel is not touched). It
-replaces ti.ui.Window on import, so the app's window and the offscreen renderer both use it.
-If the shader is not the one of Taichi 1.7.4, it warns and keeps the stock shaders.
+- The leak. Resident memory grew about 0.3 MB for every scene.mesh() drawn, 9 MB a second at
+  30 frames a second: GGUI builds a new mesh renderable every frame and binds the cached
+  pipeline afresh; lavapipe then specialises the vertex shader on the uniform its `if` tests,
+  compiles a new variant with LLVM and never frees it (counted: two compiles a frame; heaptrack:
+  the blocks live on lavapipe's queue thread). The vertex shader without that branch (the same
+  colour, chosen by OpSelect) gives lavapipe nothing to specialise: memory stays flat, the
+  pictures are bit for bit the same.
+- The fill. The stock fragment shader lights every pixel in a loop over the point lights, read
+  from a storage buffer: on lavapipe that costs about 38 ms a 1024 x 768 window filled (a
+  colour-only shader, 2 ms), so the ground alone cost 19 ms a frame. The renderers light the
+  vertices instead (render.Frame.light_vertices) and draw without point lights and with a
+  white ambient, where the stock shader's output is the vertex colour exactly; the fragment
+  shader here writes that colour and nothing else (_color_only_mesh_frag), the same bits.
 """
 import atexit
 import os
@@ -26,6 +33,24 @@ from taichi.ui.utils import check_ggui_availability as _check_ggui
 _StockWindow = getattr(ti.ui.Window, "stock_window", ti.ui.Window)   # safe to run twice
 
 
+def _instructions(spv):
+    """A SPIR-V module as (its words, [[opcode, operand, ...] for each instruction after the
+    five-word header]), or (None, None) if it is not one."""
+    if len(spv) % 4:
+        return None, None
+    w = struct.unpack(f"<{len(spv) // 4}I", spv)
+    if len(w) < 5 or w[0] != 0x07230203:
+        return None, None
+    ins, i = [], 5
+    while i < len(w):
+        n = w[i] >> 16
+        if n == 0 or i + n > len(w):
+            return None, None
+        ins.append([w[i] & 0xFFFF] + list(w[i + 1:i + n]))
+        i += n
+    return w, ins
+
+
 def _branch_free_mesh_vert(spv):
     """Taichi 1.7.4's Mesh_vk_vert.spv ends with
         if (ubo_renderable.use_per_vertex_color == 0) selected_color = vec4(color, 1.0);
@@ -38,18 +63,9 @@ def _branch_free_mesh_vert(spv):
     afresh for every scene.mesh() every frame; without the branch there is nothing to inline."""
     LOAD, STORE, COMPOSITE, SELECT, TYPE_BOOL, TYPE_VECTOR = 61, 62, 80, 169, 20, 23
     SEL_MERGE, LABEL, BRANCH, BRANCH_COND = 247, 248, 249, 250
-    if len(spv) % 4:
+    w, ins = _instructions(spv)
+    if ins is None:
         return None
-    w = struct.unpack(f"<{len(spv) // 4}I", spv)
-    if len(w) < 5 or w[0] != 0x07230203:
-        return None
-    ins, i = [], 5
-    while i < len(w):
-        n = w[i] >> 16
-        if n == 0 or i + n > len(w):
-            return None
-        ins.append([w[i] & 0xFFFF] + list(w[i + 1:i + n]))
-        i += n
     ops = [x[0] for x in ins]
     if ops.count(SEL_MERGE) != 1 or ops.count(TYPE_BOOL) != 1:
         return None
@@ -91,23 +107,77 @@ def _branch_free_mesh_vert(spv):
     return struct.pack(f"<{len(words)}I", *words)
 
 
+def _color_only_mesh_frag(spv):
+    """Taichi 1.7.4's Mesh_vk_frag.spv computes
+        out_color = vec4(ambient_light * selected_color.rgb + (a loop over the point lights,
+                         read from a storage buffer), selected_color.a);
+    Return the module with main's body replaced by
+        out_color = selected_color;
+    which is the same colour, bit for bit, with a white ambient light and no point light (as
+    render.py draws), and its other functions and debug names dropped; its declarations (the
+    bindings GGUI's pipeline layout is checked against) are kept. None if the shader is not
+    shaped like that (another Taichi): the caller then keeps the stock shader."""
+    NAME_OPS = (3, 4, 5, 6, 7, 8, 330)      # OpSource.., OpName, OpMemberName, OpString, OpLine..
+    ENTRY, FUNCTION, LABEL, DECORATE, VARIABLE, POINTER, LOCATION = 15, 54, 248, 71, 59, 32, 30
+    LOAD, STORE, RETURN, FUNCTION_END, INPUT, OUTPUT = 61, 62, 253, 56, 1, 3
+    w, ins = _instructions(spv)
+    if ins is None:
+        return None
+    ops = [x[0] for x in ins]
+    if ops.count(ENTRY) != 1 or FUNCTION not in ops:
+        return None
+    main = ins[ops.index(ENTRY)][2]
+    at = {x[1]: x[3] for x in ins if x[0] == DECORATE and len(x) == 4 and x[2] == LOCATION}
+    var = {x[2]: (x[1], x[3]) for x in ins if x[0] == VARIABLE and len(x) >= 4}   # id: type, class
+    ptr = {x[1]: x[3] for x in ins if x[0] == POINTER and len(x) == 4}             # id: pointee
+    color = [v for v, (t, c) in var.items() if c == INPUT and at.get(v) == 3]
+    out = [v for v, (t, c) in var.items() if c == OUTPUT and at.get(v) == 0]
+    if len(color) != 1 or len(out) != 1:
+        return None
+    vec4 = ptr.get(var[color[0]][0])
+    if vec4 is None or ptr.get(var[out[0]][0]) != vec4 or not any(
+            x[0] == 23 and x[1] == vec4 and x[3] == 4 for x in ins):     # OpTypeVector .. 4
+        return None
+    first = ops.index(FUNCTION)
+    head = [x for x in ins[:first] if x[0] not in NAME_OPS]
+    fn = [x for x in ins[first:] if x[0] == FUNCTION and x[2] == main]
+    if len(fn) != 1:
+        return None
+    loaded = w[3]                                           # one fresh id
+    body = [fn[0], [LABEL, loaded + 1], [LOAD, vec4, loaded, color[0]], [STORE, out[0], loaded],
+            [RETURN], [FUNCTION_END]]
+    words = list(w[:5])
+    words[3] = w[3] + 2
+    for x in head + body:
+        words += [(len(x) << 16) | x[0]] + x[1:]
+    return struct.pack(f"<{len(words)}I", *words)
+
+
 _ggui_shader_root = []
 
 
 def ggui_package_path():
-    """A private copy of taichi's shaders/ folder with the branch-free Mesh vertex shader, made
-    once per process and removed at exit; None if the shader cannot be rewritten."""
+    """A private copy of taichi's shaders/ folder with the branch-free Mesh vertex shader and
+    the colour-only Mesh fragment shader, made once per process and removed at exit; None if
+    the vertex shader cannot be rewritten."""
     if not _ggui_shader_root:
         src = os.path.join(os.path.dirname(ti.__file__), "shaders")
         with open(os.path.join(src, "Mesh_vk_vert.spv"), "rb") as f:
-            patched = _branch_free_mesh_vert(f.read())
+            vert = _branch_free_mesh_vert(f.read())
+        with open(os.path.join(src, "Mesh_vk_frag.spv"), "rb") as f:
+            frag = _color_only_mesh_frag(f.read())
+        if frag is None:
+            warnings.warn("GGUI: unexpected Mesh_vk_frag.spv, stock fragment shader kept (on "
+                          "lavapipe a frame then costs about 38 ms more a window filled)")
         root = None
-        if patched is not None:
+        if vert is not None:
             root = tempfile.mkdtemp(prefix="ggui-shaders-")
             atexit.register(shutil.rmtree, root, True)
             shutil.copytree(src, os.path.join(root, "shaders"))
-            with open(os.path.join(root, "shaders", "Mesh_vk_vert.spv"), "wb") as f:
-                f.write(patched)
+            for name, spv in (("Mesh_vk_vert.spv", vert), ("Mesh_vk_frag.spv", frag)):
+                if spv is not None:
+                    with open(os.path.join(root, "shaders", name), "wb") as f:
+                        f.write(spv)
         _ggui_shader_root.append(root)
     return _ggui_shader_root[0]
 

@@ -1,7 +1,7 @@
 """Renderers that draw the same picture: GGUI (window or offscreen Vulkan) and a software
 rasterizer written in Taichi kernels for machines without Vulkan. Both take the camera
-matrices from ti.ui.Camera and light the cloth the same way (ambient + one point light,
-two-sided Lambert)."""
+matrices from ti.ui.Camera and draw the same lit vertex colours (ambient + one point light,
+two-sided Lambert, at the vertices: Frame.light_vertices), interpolated across each triangle."""
 import importlib
 import sys
 
@@ -122,7 +122,34 @@ def write_vertices(f: ti.template(), a: ti.types.ndarray(), at: ti.i32):
 
 
 @ti.data_oriented
-class Frame:
+class LitVertices:
+    """A frame's vertices in float32 fields: position, normal, albedo, and the lit colour that
+    both renderers draw (light_vertices, after the frame's update)."""
+
+    def make_vertices(self, nv):
+        self.pos = ti.Vector.field(3, ti.f32, nv)
+        self.nrm = ti.Vector.field(3, ti.f32, nv)
+        self.col = ti.Vector.field(3, ti.f32, nv)
+        self.lit = ti.Vector.field(3, ti.f32, nv)
+
+    @ti.kernel
+    def light_vertices(self, n: ti.i32, light: ti.types.vector(3, ti.f32)):
+        """Ambient plus one point light, two-sided Lambert (either face takes the light, as
+        GGUI's two_sided meshes), at the vertices: Gouraud shading. Lit per pixel, GGUI's
+        shader cost lavapipe about 38 ms a window filled (ggui_fix)."""
+        for i in range(n):
+            nl = self.nrm[i].norm()
+            diffuse = 0.0
+            if nl > 0:
+                diffuse = ti.abs(self.nrm[i].dot((light - self.pos[i]).normalized())) / nl
+            self.lit[i] = self.col[i] * (AMBIENT + LIGHT * diffuse)
+
+    def light(self):
+        self.light_vertices(self.drawn_vertices, ti.Vector(self.light_at, ti.f32))
+
+
+@ti.data_oriented
+class Frame(LitVertices):
     """What both renderers draw: one mesh of the cloth followed by the static geometry
     (ground, colliders, pins) and the yarns (YarnSlot), in float32 fields. One mesh a frame
     also keeps GGUI on the software Vulkan driver from dropping meshes between draws."""
@@ -131,7 +158,7 @@ class Frame:
         self.cloth = cloth
         sc = cloth.scene
         st = geometry.static_meshes(sc, cloth.top.rest[cloth.top.pinned])
-        self.light = light_position(sc)
+        self.light_at = light_position(sc)
         self.nc, self.tc = cloth.capacity, cloth.triangle_count
         ns, ts = (0, 0) if st is None else (len(st[0]), len(st[3]))
         self.yarns = YarnSlot(cloth, self.nc + ns, self.tc + ts) if wants_yarns(cloth) else None
@@ -139,9 +166,7 @@ class Frame:
         nv = self.nc + ns + yv
         self.vertex_count, self.triangle_count = nv, self.tc + ts
         self.base_triangles = self.tc + ts
-        self.pos = ti.Vector.field(3, ti.f32, nv)
-        self.nrm = ti.Vector.field(3, ti.f32, nv)
-        self.col = ti.Vector.field(3, ti.f32, nv)
+        self.make_vertices(nv)
         self.idx = ti.field(ti.i32, max(1, 3 * (self.triangle_count + yt)))
         zeros, room = np.zeros((self.nc, 3), np.float32), np.zeros((yv, 3), np.float32)
         if st is not None:      # (from_numpy wants the whole field: the yarns' room too)
@@ -190,6 +215,7 @@ class Frame:
         if self.yarns is not None:
             self.yarns.update(self)
             self.triangle_count = self.base_triangles + self.yarns.triangles
+        self.light()
 
 
 def cloth_triangles(cloth):
@@ -215,9 +241,8 @@ class GGUIRenderer:
         _next_ggui_frame()
         self.canvas.set_background_color(BACKGROUND)
         s.set_camera(camera)
-        s.ambient_light((AMBIENT,) * 3)
-        s.point_light(fr.light, (LIGHT,) * 3)
-        s.mesh(fr.pos, indices=fr.idx, normals=fr.nrm, per_vertex_color=fr.col, two_sided=True,
+        s.ambient_light((1.0, 1.0, 1.0))   # no point light: the colour drawn is fr.lit's
+        s.mesh(fr.pos, indices=fr.idx, normals=fr.nrm, per_vertex_color=fr.lit, two_sided=True,
                vertex_count=fr.drawn_vertices, index_count=3 * fr.triangle_count,
                show_wireframe=wireframe)
         self.canvas.scene(s)
@@ -235,9 +260,9 @@ class SoftwareRenderer:
     one 64-bit key and resolved with atomic_min, so the picture does not depend on thread order."""
     name = "software"
 
-    def __init__(self, frame, width, height):
-        self.frame, self.width, self.height = frame, width, height
-        self.pos, self.nrm, self.col, self.idx = frame.pos, frame.nrm, frame.col, frame.idx
+    def __init__(self, frame, width, height, per_pixel=False):
+        self.frame, self.width, self.height, self.per_pixel = frame, width, height, per_pixel
+        self.pos, self.nrm, self.col, self.lit, self.idx = frame.pos, frame.nrm, frame.col, frame.lit, frame.idx
         self.scr = ti.Vector.field(3, ti.f32, frame.vertex_count)   # pixel x, y (up), depth w
         self.key = ti.field(ti.i64, (width, height))
         self.img = ti.Vector.field(3, ti.f32, (width, height))
@@ -281,9 +306,11 @@ class SoftwareRenderer:
                             ti.atomic_min(self.key[px, py], self.depth_key(1.0 / inv_w, t))
 
     @ti.kernel
-    def shade(self, light: ti.types.vector(3, ti.f32)):
-        """Resolve each pixel's winning triangle: perspective-correct colour and normal,
-        two-sided Lambert with ambient and one point light."""
+    def shade(self, light: ti.types.vector(3, ti.f32), per_pixel: ti.template()):
+        """Resolve each pixel's winning triangle: its vertices' lit colours interpolated,
+        perspective-correct (as GGUI draws them); or, `per_pixel`, the normal and albedo
+        interpolated and lit at the pixel (how both renderers drew before: the reference the
+        tests hold the vertex lighting to)."""
         for px, py in self.key:
             key = self.key[px, py]
             rgb = ti.Vector(BACKGROUND)
@@ -295,12 +322,14 @@ class SoftwareRenderer:
                 bary = barycentric(a, b, c, px + 0.5, py + 0.5, area)
                 lam = ti.Vector([bary.x / a.z, bary.y / b.z, bary.z / c.z])
                 lam /= lam.sum()
-                pos = lam.x * self.pos[ia] + lam.y * self.pos[ib] + lam.z * self.pos[ic]
-                n = (lam.x * self.nrm[ia] + lam.y * self.nrm[ib] + lam.z * self.nrm[ic]).normalized()
-                albedo = lam.x * self.col[ia] + lam.y * self.col[ib] + lam.z * self.col[ic]
-                # two-sided: either face takes the light, as GGUI's two_sided meshes do
-                diffuse = ti.abs(n.dot((light - pos).normalized()))
-                rgb = albedo * (AMBIENT + LIGHT * diffuse)
+                if ti.static(per_pixel):
+                    pos = lam.x * self.pos[ia] + lam.y * self.pos[ib] + lam.z * self.pos[ic]
+                    n = (lam.x * self.nrm[ia] + lam.y * self.nrm[ib] + lam.z * self.nrm[ic]).normalized()
+                    albedo = lam.x * self.col[ia] + lam.y * self.col[ib] + lam.z * self.col[ic]
+                    diffuse = ti.abs(n.dot((light - pos).normalized()))
+                    rgb = albedo * (AMBIENT + LIGHT * diffuse)
+                else:
+                    rgb = lam.x * self.lit[ia] + lam.y * self.lit[ib] + lam.z * self.lit[ic]
             self.img[px, py] = ti.min(rgb, 1.0)
 
     def render(self, camera):
@@ -311,7 +340,7 @@ class SoftwareRenderer:
         self.project(m, fr.drawn_vertices)
         self.clear()
         self.raster(fr.triangle_count)
-        self.shade(ti.Vector(fr.light, ti.f32))
+        self.shade(ti.Vector(fr.light_at, ti.f32), self.per_pixel)
         return _to_rgb8(self.img.to_numpy())
 
 
@@ -329,9 +358,21 @@ def _field_from(arr, dim):
 
 
 def _to_rgb8(img):
-    """(width, height, C) float buffer with y up -> (height, width, 3) uint8 with row 0 on top."""
-    rgb = np.clip(img[..., :3], 0, 1).transpose(1, 0, 2)[::-1]
-    return np.ascontiguousarray((rgb * 255 + 0.5).astype(np.uint8))
+    """(width, height, C) float buffer with y up -> (height, width, 3) uint8 with row 0 on top
+    (one pass in a kernel, 2.7 ms a 640 x 480 frame here: numpy's clip, transpose, scale and
+    cast took 9.7 ms, half of a recorded frame's render)."""
+    img = np.ascontiguousarray(img, dtype=np.float32)
+    out = np.empty((img.shape[1], img.shape[0], 3), np.uint8)
+    rgb8_rows_down(img, out)
+    return out
+
+
+@ti.kernel
+def rgb8_rows_down(img: ti.types.ndarray(dtype=ti.f32, ndim=3), out: ti.types.ndarray(dtype=ti.u8, ndim=3)):
+    h = out.shape[0]
+    for x, y in ti.ndrange(out.shape[1], h):         # (in the input's order: 3x numpy's speed)
+        for c in ti.static(range(3)):
+            out[h - 1 - y, x, c] = ti.cast(ti.min(ti.max(img[x, y, c], 0.0), 1.0) * 255.0 + 0.5, ti.u8)
 
 
 def make_renderer(frame, width, height, choice="auto", log=sys.stderr, previous=None):
