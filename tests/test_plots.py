@@ -108,7 +108,7 @@ def test_window_canvas_draws_the_same_curves(tmp_path):
         lp.add(record.stats_row(c))
     fr.update()
     r.draw(render.make_camera(c.scene))
-    lp.draw_canvas(r.canvas, H)
+    lp.draw_canvas(r.canvas, W, H)
     img = render._to_rgb8(r.window.get_image_buffer_as_numpy()).astype(int)
     hits = curve_hits(img, lp)
     assert min(hits.values()) >= 0.9, hits
@@ -133,7 +133,7 @@ def test_window_plots_do_not_grow_resident_memory():
             before = rss_mb()
         fr.update()
         r.draw(cam)
-        lp.draw_canvas(r.canvas, 120)
+        lp.draw_canvas(r.canvas, 160, 120)
         r.window.get_image_buffer_as_numpy()
     grown = rss_mb() - before
     assert grown < 15, f"resident memory grew by {grown:.1f} MB over 200 frames"

@@ -37,6 +37,7 @@ SLIDERS = [("ks", 0.0, 0.0), ("ks_shear", 0.0, 0.0), ("ks_bend", 0.0, 0.0),
            ("tear_strain", 0.0, 1.0), ("wind_coeff", 0.0, 5.0)]
 PATH_PICKS = 32             # rays tried along the cursor's path when a press missed
 GRAB_RADIUS = 1.5           # grid spacings around the picked particle held by the hand
+PANEL_STATS_S = 0.25        # the panel's figures are refreshed this often (every frame with --stats or plots)
 CUT_RADIUS = 0.75           # grid spacings around the cursor's hit whose springs the cut tool breaks
 
 
@@ -58,7 +59,7 @@ class App:
         self.plots = None
         self.fps, self.sim_ms, self.render_ms = 0.0, 0.0, 0.0
         self.video, self.video_path = None, None
-        self.last_stats = None
+        self.last_stats, self.stats_at = None, 0.0
         self.unstable = None            # the instability report, shown in the window
         self.compile_note = None        # what the next frame compiles (before_compile)
         self.drawn = False              # a frame shown yet (the start-up bench reads the line)
@@ -102,6 +103,7 @@ class App:
         if self.plots:
             self.plots = self.make_plots()
         self.grab = None
+        self.last_stats = None              # the panel's figures: the new cloth's
         self.mouse_prev = None
         self.lmb_held = False
         self.cutting = False
@@ -385,6 +387,21 @@ class App:
                     self.unstable = str(e)
         return True
 
+    def frame_rows(self, stepped, now):
+        """This frame's stats rows where --stats or the plots take every frame's, else [];
+        the panel's figures (last_stats) from them, or refreshed PANEL_STATS_S apart (a row
+        costs about 11 ms at 72 x 72: numpy over every spring)."""
+        every = bool(self.stats or self.plots)
+        due = self.last_stats is None or (stepped and (
+            every or now - self.stats_at >= PANEL_STATS_S or self.paused))
+        if not due:
+            return []
+        rows = self.copies.rows() if self.copies else [record.stats_row(self.cloth)]
+        self.last_stats, self.stats_at = rows[0] if rows else record.stats_row(self.cloth), now
+        for row in rows if self.plots else ():
+            self.plots[row.get("copy", 0)].add(row)
+        return rows if stepped and every else []
+
     def toggle_video(self):
         if self.video:
             self.video.close()
@@ -438,13 +455,11 @@ class App:
                 self.frame.update(self.strain)
                 self.orbit.apply(self.camera)
                 self.renderer.draw(self.camera, wireframe=self.wire)
-                if stepped or self.last_stats is None:
-                    rows = self.copies.rows() if self.copies else [record.stats_row(self.cloth)]
-                    self.last_stats = rows[0] if rows else record.stats_row(self.cloth)
-                    for row in rows if self.plots else ():
-                        self.plots[row.get("copy", 0)].add(row)
+                t_rows = time.perf_counter()
+                rows = self.frame_rows(stepped, t_rows)
+                t_rows = time.perf_counter() - t_rows       # (not the render's: as the recorder's)
                 for p in self.plots or ():
-                    p.draw_canvas(w.get_canvas(), w.get_window_shape()[1])
+                    p.draw_canvas(w.get_canvas(), *w.get_window_shape())
                 if self.video:
                     record.append_frame(self.video, render._to_rgb8(w.get_image_buffer_as_numpy()))
                 self.draw_panel()
@@ -457,11 +472,11 @@ class App:
                     from cloth.runtime import say
                     say("window: the first frame is drawn")
                 t2 = time.perf_counter()
-                self.sim_ms, self.render_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)
+                self.sim_ms, self.render_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1 - t_rows)
                 self.fps = 0.9 * self.fps + 0.1 / max(t2 - last, 1e-6)
                 last = t2
                 if self.stats and stepped:
-                    for row in self.copies.rows() if self.copies else [self.last_stats]:
+                    for row in rows:
                         self.stats.write(dict(row, sim_ms=self.sim_ms, render_ms=self.render_ms))
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr)

@@ -4,7 +4,7 @@ small panels in the bottom-right corner.
 
 The curves are computed once, in normalised window coordinates (0-1, y up, as GGUI's canvas
 takes them), and drawn two ways: into a numpy frame with Pillow (headless video, after either
-renderer's readback, so both renderers get the same pixels) and with canvas.lines/triangles in
+renderer's readback, so both renderers get the same pixels) and with one canvas.triangles draw in
 the window (GGUI 1.7.4 has no way to draw a numpy image over the 3-D scene)."""
 from collections import deque
 
@@ -98,45 +98,47 @@ class LivePlots:
         return np.asarray(im)
 
     # ------------------------------------------------------------ the window: GGUI canvas
-    def draw_canvas(self, canvas, height):
-        """canvas.triangles for the panels' backgrounds, canvas.lines for the curves (pairs of
-        vertices a segment, in fields allocated once). Widths are fractions of the window's
-        height: at least 2 and 5 pixels, or thin lines miss every pixel centre. Colours go per
-        vertex: on lavapipe a uniform colour that changes between draws recompiles the shader
-        and leaks about 0.2 MB a draw (measured: 0.9 MB a frame, flat with per-vertex colours)."""
-        px = 1.0 / max(height, 1)
+    def draw_canvas(self, canvas, width, height):
+        """Everything in one canvas.triangles draw: the panels' backgrounds, their frames and the
+        curves as quads a segment (in a field allocated once; the slots a curve does not use
+        are degenerate). Widths in pixels: at least 2 and 5, or thin lines miss every pixel
+        centre. One draw because each of GGUI's canvas draws costs about 1.2 ms on lavapipe
+        whatever its size (seven draws took 34 ms frames to 23); colours go per vertex because
+        a uniform colour that changes between draws recompiles lavapipe's shader and leaks
+        about 0.2 MB a draw (measured: 0.9 MB a frame, flat with per-vertex colours)."""
         panels = self.panels()
+        seg = self.rows.maxlen - 1          # segments a curve's slot holds
         if self._lines is None:
-            n = 2 * (self.rows.maxlen - 1)
-            self._lines = [ti.Vector.field(2, ti.f32, n) for _ in CURVES]
-            self._colours = [solid(n, c[2]) for c in CURVES]
-            self._bg = ti.Vector.field(2, ti.f32, 6 * len(PANELS))
-            self._edge = ti.Vector.field(2, ti.f32, 8 * len(PANELS))
-            self._bg_colour, self._edge_colour = solid(6 * len(PANELS), PANEL_BG), \
-                solid(8 * len(PANELS), FRAME)
-        bg, edge = [], []
-        for (x, y, w, h), _, _, _ in panels:
+            colours = [np.tile(PANEL_BG, (6 * len(PANELS), 1)), np.tile(FRAME, (24 * len(PANELS), 1))]
+            colours += [np.tile(c[2], (6 * seg, 1)) for c in CURVES]
+            colours = np.concatenate(colours).astype(np.float32)
+            self._lines = ti.Vector.field(2, ti.f32, len(colours))
+            self._colours = ti.Vector.field(3, ti.f32, len(colours))
+            self._colours.from_numpy(colours)
+        size = np.array([max(width, 1), max(height, 1)], float)
+        bg, edges, slots = [], [], {k: np.zeros((0, 2)) for k in range(len(CURVES))}
+        for (x, y, w, h), curves, _, _ in panels:
             a, b, c, e = (x, y), (x + w, y), (x + w, y + h), (x, y + h)
             bg += [a, b, c, a, c, e]
-            edge += [a, b, b, c, c, e, e, a]
-        self._bg.from_numpy(np.array(bg, np.float32))
-        self._edge.from_numpy(np.array(edge, np.float32))
-        canvas.triangles(self._bg, per_vertex_color=self._bg_colour)
-        canvas.lines(self._edge, 1.5 * px, per_vertex_color=self._edge_colour)
-        k = 0
-        for _, curves, _, _ in panels:
+            edges.append(np.array([a, b, b, c, c, e, e, a], float))
             for pts, col, wide in curves:
-                seg = np.repeat(pts, 2, axis=0)[1:-1]            # p0 p1 p1 p2 ...
-                buf = np.repeat(seg[-1:], self._lines[k].shape[0], axis=0)
-                buf[: len(seg)] = seg
-                self._lines[k].from_numpy(buf.astype(np.float32))
-                canvas.lines(self._lines[k], (5 if wide else 2.5) * px,
-                             per_vertex_color=self._colours[k])
-                k += 1
+                k = next(i for i, cv in enumerate(CURVES) if cv[2] == col)
+                slots[k] = quads(pts[-(seg + 1):], 5.0 if wide else 2.5, size)
+        parts = [np.array(bg, float).reshape(-1, 2),
+                 quads(np.concatenate(edges), 1.5, size, pairs=True) if edges else np.zeros((0, 2))]
+        parts += [np.concatenate([slots[k], np.zeros((6 * seg - len(slots[k]), 2))]) for k in slots]
+        self._lines.from_numpy(np.concatenate(parts).astype(np.float32))
+        canvas.triangles(self._lines, per_vertex_color=self._colours)
 
 
-def solid(n, rgb):
-    """A field of n copies of one colour (GGUI's per-vertex colours)."""
-    f = ti.Vector.field(3, ti.f32, n)
-    f.from_numpy(np.tile(np.asarray(rgb, np.float32), (n, 1)))
-    return f
+def quads(points, px, size, pairs=False):
+    """Two triangles (six vertices) for each segment of a polyline (or, `pairs`, of each pair
+    of points), `px` pixels wide, in normalised window coordinates of a window `size` pixels."""
+    p = np.asarray(points, float) * size
+    a, b = (p[0::2], p[1::2]) if pairs else (p[:-1], p[1:])
+    d = b - a
+    n = np.stack([-d[:, 1], d[:, 0]], 1)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(length > 0, n / np.maximum(length, 1e-12), 0.0) * (0.5 * px)
+    q = np.stack([a - n, b - n, b + n, a - n, b + n, a + n], 1).reshape(-1, 2)
+    return q / size
