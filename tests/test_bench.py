@@ -84,7 +84,7 @@ def test_far_strain_sees_a_stretch_away_from_the_hand_and_the_tears_only():
     assert far_strain(c) < 0.01
 
 
-def test_the_window_bench_times_a_scene_in_the_window_and_in_the_benchmark():
+def test_the_window_bench_times_a_scene_in_the_window_the_benchmark_and_the_floor():
     import re
     import shutil
     import subprocess
@@ -111,3 +111,19 @@ def test_the_window_bench_times_a_scene_in_the_window_and_in_the_benchmark():
         return (w / b) * (0.005 / w + 0.005 / b) + 0.006
     assert r1 == pytest.approx(w1 / b1, abs=off(w1, b1)) and r2 == pytest.approx(w2 / b2, abs=off(w2, b2))
     assert ratio == pytest.approx((r1 + r2) / 2, abs=0.01)      # the median of two
+    # the render against the floor (bench/ggui_floor.py) in the same window size, every row
+    num = r"([\d.]+) / ([\d.]+) ms = ([\d.]+)x"
+    for label, mesh in (("hanging", "24 x 24"), ("hanging --compare x3", "3 x 24 x 24"),
+                        ("hanging --plots", "24 x 24")):
+        m = re.search(re.escape(f"{label}: window render / GGUI floor ({mesh} mesh, 1024 x 768), "
+                                "medians of 5 frames: ") + num + ", " + num, r.stdout)
+        assert m, (label, r.stdout)
+        w1, f1, r1, w2, f2, r2 = map(float, m.groups())
+        assert min(w1, f1, w2, f2) > 0 and r1 == pytest.approx(w1 / f1, abs=off(w1, f1))
+    for renderer in ("ggui", "software"):
+        m = re.search(rf"hanging --headless --renderer {renderer}: render ([\d.]+) ms a frame, "
+                      r"the GGUI floor offscreen \(24 x 24 mesh, 640 x 480\) ([\d.]+) ms = "
+                      r"([\d.]+)x, medians of 5 frames", r.stdout)
+        assert m, (renderer, r.stdout)
+        ms, floor, ratio = map(float, m.groups())
+        assert min(ms, floor) > 0 and ratio == pytest.approx(ms / floor, abs=off(ms, floor))
