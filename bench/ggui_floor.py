@@ -9,6 +9,11 @@ In a window (a display, or Xvfb: bench.window starts one) a frame is the mesh's 
 draw and show(); --offscreen reads the picture back instead of showing it, as the headless
 recorder does; --copies K draws K such meshes side by side in one (as --compare does). It prints
 the median ms a frame after 20 frames of warm-up, as JSON with --json.
+
+As the issue that asked for it defines it, the floor is Taichi's GGUI as installed: its stock
+shaders and a point light. --patched draws instead as this project's renderers do (its shaders
+from ui/ggui_fix.py, the light at the vertices, a white ambient and no point light): what GGUI
+costs for the mesh alone once the per-pixel light is gone, the floor of the app as it now draws.
 """
 import argparse
 import json
@@ -29,17 +34,22 @@ def main(argv=None):
     ap.add_argument("--height", type=int, default=768)
     ap.add_argument("--frames", type=int, default=120, help="frames timed (default 120)")
     ap.add_argument("--offscreen", action="store_true", help="read the picture back, no window")
+    ap.add_argument("--patched", action="store_true",
+                    help="this project's shaders and vertex lighting (ui/ggui_fix.py) instead of stock GGUI")
     ap.add_argument("--json", help="write {'ms_per_frame': ..} to this file")
     a = ap.parse_args(argv)
     if not (2 <= a.n <= 1024 and 1 <= a.copies <= 8 and a.frames >= 1
             and 16 <= a.width <= 8192 and 16 <= a.height <= 8192):
         ap.error("--n 2..1024, --copies 1..8, --frames at least 1, --width and --height 16..8192")
     ti.init(arch=ti.cpu, offline_cache=True, log_level=ti.WARN)
+    if a.patched:
+        import ui.ggui_fix  # noqa: F401  (replaces ti.ui.Window)
     n, m = a.n, a.copies
     pos = ti.Vector.field(3, ti.f32, m * n * n)
     nrm = ti.Vector.field(3, ti.f32, m * n * n)
     col = ti.Vector.field(3, ti.f32, m * n * n)
     idx = ti.field(ti.i32, m * 6 * (n - 1) * (n - 1))
+    lit = ti.Vector.field(3, ti.f32, m * n * n)
 
     @ti.kernel
     def build():
@@ -59,6 +69,11 @@ def main(argv=None):
             nrm[(c * n + i) * n + j] = ti.Vector([-0.48 * ti.cos(6.0 * u + 2.0 * t) * ti.cos(4.0 * v + t),
                                                   0.0, 1.0]).normalized()
 
+    @ti.kernel
+    def light(at: ti.types.vector(3, ti.f32)):      # --patched: at the vertices, as the app
+        for k in pos:
+            lit[k] = col[k] * (0.45 + 0.7 * ti.abs(nrm[k].dot((at - pos[k]).normalized())))
+
     build()
     window = ti.ui.Window("GGUI floor", (a.width, a.height), vsync=False, show_window=not a.offscreen)
     canvas, scene = window.get_canvas(), window.get_scene()
@@ -72,9 +87,14 @@ def main(argv=None):
         move(0.05 * k)
         canvas.set_background_color((0.93, 0.94, 0.96))
         scene.set_camera(camera)
-        scene.ambient_light((0.45,) * 3)
-        scene.point_light((1.5, 3.8, 2.5), (0.7,) * 3)
-        scene.mesh(pos, indices=idx, normals=nrm, per_vertex_color=col, two_sided=True)
+        if a.patched:
+            light(ti.Vector([1.5, 3.8, 2.5]))
+            scene.ambient_light((1.0, 1.0, 1.0))
+            scene.mesh(pos, indices=idx, normals=nrm, per_vertex_color=lit, two_sided=True)
+        else:
+            scene.ambient_light((0.45,) * 3)
+            scene.point_light((1.5, 3.8, 2.5), (0.7,) * 3)
+            scene.mesh(pos, indices=idx, normals=nrm, per_vertex_color=col, two_sided=True)
         canvas.scene(scene)
         gui = window.get_gui()
         with gui.sub_window("floor", 0.01, 0.01, 0.25, 0.12):
@@ -87,13 +107,14 @@ def main(argv=None):
         if k >= WARMUP:
             times.append(1e3 * (time.perf_counter() - t0))
     ms = statistics.median(times)
-    where = "offscreen" if a.offscreen else "window"
+    where = ("offscreen" if a.offscreen else "window") + (", patched" if a.patched else "")
     mesh = f"{m} x " * (m > 1) + f"{n} x {n} mesh"
     print(f"ggui floor ({where}, {mesh}, {a.width} x {a.height}): {ms:.1f} ms a frame "
           f"(median of {a.frames})")
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"ms_per_frame": ms, "n": n, "copies": m, "where": where, "frames": a.frames}, f)
+            json.dump({"ms_per_frame": ms, "n": n, "copies": m, "where": where, "patched": a.patched,
+                       "frames": a.frames}, f)
     return 0
 
 

@@ -13,7 +13,9 @@ update, the draw, the panel, show()), not its stats row. Each round runs one win
 benchmark and one floor; a line gives each round's ratio and their median (on a shared machine
 one round's ratio of a sub-millisecond frame swings by a third). The window plays no scripted
 hand: for a scene that has one (tear, rip, flap, fray) its frames hang or lie still where the
-benchmark's rip, so the two are different work and the line says so.
+benchmark's rip, so the two are different work and the line says so. The floor is stock GGUI
+(as the issue defines it); each render line also gives, once, the floor drawn the way this
+project now draws (bench.ggui_floor --patched), which leaves out GGUI's per-pixel light.
 """
 import json
 import os
@@ -70,10 +72,11 @@ def window_rows(args, frames, env, tmp, timeout, size):
                 proc.kill()
                 proc.wait()
     rows = [r for r in mine()[SKIP: SKIP + frames] if "sim_ms" in r]
-    if not rows:
+    if len(rows) < frames:
         err = open(err_path).read().strip().splitlines()
         vulkan = [ln for ln in err if "Vulkan" in ln]
-        print(f"{' '.join(args)}: the window wrote no frames ({(vulkan or err or ['no message'])[-1]})")
+        print(f"{' '.join(args)}: the window wrote {len(rows) or 'no'} of {frames} frames "
+              f"(exit code {proc.returncode}: {(vulkan or err or ['no message'])[-1]})")
         return None
     return rows
 
@@ -93,12 +96,13 @@ def bench_ms(scene, frames, env, tmp):
     return json.load(open(out))["ms_per_frame"]
 
 
-def floor_ms(n, copies, size, frames, env, tmp, offscreen=False):
+def floor_ms(n, copies, size, frames, env, tmp, offscreen=False, patched=False):
     """bench.ggui_floor's median ms a frame for `copies` n x n meshes, or None."""
     out = os.path.join(tmp, "floor.json")
     r = subprocess.run([sys.executable, "-m", "bench.ggui_floor", "--n", str(n), "--copies",
                         str(copies), "--width", str(size[0]), "--height", str(size[1]),
-                        "--frames", str(frames), "--json", out] + ["--offscreen"] * offscreen,
+                        "--frames", str(frames), "--json", out] + ["--offscreen"] * offscreen
+                       + ["--patched"] * patched,
                        env=env, cwd=ROOT, capture_output=True, text=True)
     if r.returncode != 0:
         print(f"the floor failed: {(r.stderr.strip().splitlines() or ['no message'])[-1]}")
@@ -171,7 +175,12 @@ def main(argv=None):
             runs.append(rows)
             got.append((median_of(rows, "render_ms"), floor, len(rows)))
         mesh = f"{copies} x " * (copies > 1) + f"{n} x {n} mesh"
-        print(rounds_line(label, f"window render / GGUI floor ({mesh}, {where})", got), flush=True)
+        patched = floor_ms(n, copies, size, a.frames, shown, tmp, patched=True)
+        also = "" if patched is None else (
+            f" (the floor with this project's shaders and vertex lighting, once: {patched:.2f} ms, "
+            f"the window {statistics.median(w for w, _, _ in got) / patched:.2f}x it)")
+        print(rounds_line(label, f"window render / GGUI floor ({mesh}, {where})", got) + also,
+              flush=True)
         return runs
 
     try:

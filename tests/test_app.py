@@ -187,3 +187,35 @@ def test_sigterm_ends_the_app_as_escape_does(display, tmp_path):
     assert said[1].startswith("tearcloth: compiling the tear scene (72 x 72"), err
     head = json.loads(rec.read_text().splitlines()[0])
     assert head["frames"] >= len(lines(stats)) >= 10
+
+
+def test_the_panel_figures_refresh_four_times_a_second_and_at_once_when_paused():
+    """App.frame_rows: the panel's stats row (about 11 ms at 72 x 72) is taken PANEL_STATS_S
+    apart while the cloth runs, at once on a frame that does not step (paused: the figures
+    match the cloth shown), and every stepped frame where --stats takes the rows."""
+    from types import SimpleNamespace
+    from cloth import Cloth
+    from helpers import small
+    from ui.app import PANEL_STATS_S, App
+    c = Cloth(small(scenes.load("hanging"), n=6))
+    app = SimpleNamespace(stats=None, plots=None, copies=None, cloth=c, last_stats=None,
+                          stats_at=0.0, stats_stale=False)
+
+    def rows(stepped, now):
+        return App.frame_rows(app, stepped, now)
+    assert rows(False, 0.0) == [] and app.last_stats["frame"] == 0      # the first frame's
+    c.step()
+    assert rows(True, 0.5 * PANEL_STATS_S) == [] and app.last_stats["frame"] == 0
+    c.step()
+    assert rows(True, 1.1 * PANEL_STATS_S) == [] and app.last_stats["frame"] == 2
+    c.step()
+    rows(True, 1.2 * PANEL_STATS_S)
+    assert app.last_stats["frame"] == 2                                 # not due yet
+    rows(False, 1.3 * PANEL_STATS_S)                                    # paused: caught up
+    assert app.last_stats["frame"] == 3
+    rows(False, 1.4 * PANEL_STATS_S)
+    assert app.stats_at == 1.3 * PANEL_STATS_S                          # nothing new to take
+    app.stats = object()                                                # --stats: every frame
+    c.step()
+    got = rows(True, 1.41 * PANEL_STATS_S)
+    assert [r["frame"] for r in got] == [4] and app.last_stats is got[0]

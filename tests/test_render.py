@@ -60,9 +60,10 @@ def test_ggui_and_software_draw_the_same_picture(swung):
     iou = (ma & mb).sum() / (ma | mb).sum()
     assert 0.03 < ma.mean() < 0.6
     assert iou > 0.85, f"coverage overlap {iou:.2f}"
-    # both interpolate the same lit vertex colours: apart only where a triangle's edge falls
-    # on a pixel centre differently (before the vertices were lit: a mean of 12 was allowed)
-    d = np.abs(a.astype(int) - b.astype(int)).max(-1)
+    # where both draw the cloth they interpolate the same lit vertex colours: apart only where
+    # a triangle's edge falls on a pixel centre differently (lit per pixel, the whole picture
+    # was allowed a mean of 12)
+    d = np.abs(a.astype(int) - b.astype(int)).max(-1)[ma & mb]
     assert d.mean() < 1.0 and np.percentile(d, 99) <= 2, (d.mean(), np.percentile(d, 99))
 
 

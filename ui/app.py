@@ -59,7 +59,7 @@ class App:
         self.plots = None
         self.fps, self.sim_ms, self.render_ms = 0.0, 0.0, 0.0
         self.video, self.video_path = None, None
-        self.last_stats, self.stats_at = None, 0.0
+        self.last_stats, self.stats_at, self.stats_stale = None, 0.0, False
         self.unstable = None            # the instability report, shown in the window
         self.compile_note = None        # what the next frame compiles (before_compile)
         self.drawn = False              # a frame shown yet (the start-up bench reads the line)
@@ -389,13 +389,16 @@ class App:
 
     def frame_rows(self, stepped, now):
         """This frame's stats rows where --stats or the plots take every frame's, else [];
-        the panel's figures (last_stats) from them, or refreshed PANEL_STATS_S apart (a row
-        costs about 11 ms at 72 x 72: numpy over every spring)."""
+        the panel's figures (last_stats) from them, or refreshed PANEL_STATS_S apart and on
+        the first frame that does not step (a row costs about 11 ms at 72 x 72, numpy over
+        every spring: that frame takes as much longer, every copy's with --compare)."""
         every = bool(self.stats or self.plots)
-        due = self.last_stats is None or (stepped and (
-            every or now - self.stats_at >= PANEL_STATS_S or self.paused))
-        if not due:
+        self.stats_stale |= stepped
+        due = self.last_stats is None or self.stats_stale and (
+            every or not stepped or now - self.stats_at >= PANEL_STATS_S)
+        if not due:                     # (a paused frame catches the figures up at once)
             return []
+        self.stats_stale = False
         rows = self.copies.rows() if self.copies else [record.stats_row(self.cloth)]
         self.last_stats, self.stats_at = rows[0] if rows else record.stats_row(self.cloth), now
         for row in rows if self.plots else ():

@@ -361,6 +361,10 @@ def _to_rgb8(img):
     """(width, height, C) float buffer with y up -> (height, width, 3) uint8 with row 0 on top
     (one pass in a kernel, 2.7 ms a 640 x 480 frame here: numpy's clip, transpose, scale and
     cast took 9.7 ms, half of a recorded frame's render)."""
+    from taichi.lang.impl import current_cfg
+    if current_cfg().arch not in (ti.x64, ti.arm64):        # (a device would copy both ways)
+        rgb = np.clip(img[..., :3], 0, 1).transpose(1, 0, 2)[::-1]
+        return np.ascontiguousarray((rgb * 255 + 0.5).astype(np.uint8))
     img = np.ascontiguousarray(img, dtype=np.float32)
     out = np.empty((img.shape[1], img.shape[0], 3), np.uint8)
     rgb8_rows_down(img, out)
