@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import taichi as ti
+from taichi.ui.utils import get_field_info
 
 from . import geometry, yarns
 from . import ggui_fix  # noqa: F401  (ti.ui.Window without lavapipe's per-frame shader leak)
@@ -147,6 +148,30 @@ class LitVertices:
     def light(self):
         self.light_vertices(self.drawn_vertices, ti.Vector(self.light_at, ti.f32))
 
+    @ti.kernel
+    def pack_ggui(self, vbo: ti.types.ndarray(dtype=ti.f32, ndim=2), nv: ti.i32,
+                  ibo: ti.types.ndarray(dtype=ti.i32, ndim=1), ni: ti.i32):
+        """GGUI's vertex layout (position, normal, texture coordinate, RGBA) and indices, for
+        the vertices and triangles drawn now only."""
+        for i in range(nv):
+            for k in ti.static(range(3)):
+                vbo[i, k], vbo[i, 3 + k], vbo[i, 8 + k] = self.pos[i][k], self.nrm[i][k], self.lit[i][k]
+            vbo[i, 6], vbo[i, 7], vbo[i, 11] = 0.0, 0.0, 1.0
+        for k in range(ni):
+            ibo[k] = self.idx[k]
+
+    def ggui_buffers(self):
+        """(vertices, indices) in numpy arrays kept by the frame, cut to what is drawn now.
+        GGUI's scene.mesh makes and fills arrays the size of the whole fields every call: with
+        fraying's yarn rooms (every structural segment as a tube) 250,000 vertices and a
+        million indices a frame at 72 x 72, where none or few are drawn."""
+        nv, ni = self.drawn_vertices, 3 * self.triangle_count
+        if getattr(self, "_vbo", None) is None:
+            self._vbo = np.zeros((self.pos.shape[0], 12), np.float32)
+            self._ibo = np.zeros(self.idx.shape[0], np.int32)
+        self.pack_ggui(self._vbo, nv, self._ibo, ni)
+        return self._vbo[:nv], self._ibo[:ni]
+
 
 @ti.data_oriented
 class Frame(LitVertices):
@@ -242,9 +267,11 @@ class GGUIRenderer:
         self.canvas.set_background_color(BACKGROUND)
         s.set_camera(camera)
         s.ambient_light((1.0, 1.0, 1.0))   # no point light: the colour drawn is fr.lit's
-        s.mesh(fr.pos, indices=fr.idx, normals=fr.nrm, per_vertex_color=fr.lit, two_sided=True,
-               vertex_count=fr.drawn_vertices, index_count=3 * fr.triangle_count,
-               show_wireframe=wireframe)
+        # what s.mesh(fr.pos, indices=fr.idx, normals=fr.nrm, per_vertex_color=fr.lit,
+        # two_sided=True, ...) hands GGUI, from buffers cut to what is drawn (ggui_buffers)
+        vbo, ibo = fr.ggui_buffers()
+        s.scene.mesh(get_field_info(vbo), True, get_field_info(ibo), (0.5, 0.5, 0.5), True,
+                     len(ibo), 0, len(vbo), 0, wireframe)
         self.canvas.scene(s)
 
     def render(self, camera):
