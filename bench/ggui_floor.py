@@ -3,17 +3,17 @@ drawing what the app draws in its window (a moving n x n two-sided mesh with per
 ambient and one point light, a small panel with a text and a slider) and timing each frame:
 
     python -m bench.ggui_floor [--n 72] [--copies 1] [--width 1024] [--height 768] [--frames 120]
-                               [--offscreen]
+                               [--offscreen] [--patched]
 
 In a window (a display, or Xvfb: bench.window starts one) a frame is the mesh's upload, the
 draw and show(); --offscreen reads the picture back instead of showing it, as the headless
 recorder does; --copies K draws K such meshes side by side in one (as --compare does). It prints
 the median ms a frame after 20 frames of warm-up, as JSON with --json.
 
-As the issue that asked for it defines it, the floor is Taichi's GGUI as installed: its stock
-shaders and a point light. --patched draws instead as this project's renderers do (its shaders
-from ui/ggui_fix.py, the light at the vertices, a white ambient and no point light): what GGUI
-costs for the mesh alone once the per-pixel light is gone, the floor of the app as it now draws.
+The floor is Taichi's GGUI as installed: its stock shaders and a point light. --patched draws
+instead as this project's renderers do (its shaders from ui/ggui_fix.py, the light at the
+vertices, a white ambient and no point light): what GGUI costs for the mesh alone once the
+per-pixel light is gone, the floor of the app as it now draws.
 """
 import argparse
 import json

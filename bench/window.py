@@ -14,7 +14,7 @@ benchmark and one floor; a line gives each round's ratio and their median (on a 
 one round's ratio of a sub-millisecond frame swings by a third). The window plays no scripted
 hand: for a scene that has one (tear, rip, flap, fray) its frames hang or lie still where the
 benchmark's rip, so the two are different work and the line says so. The floor is stock GGUI
-(as the issue defines it); each render line also gives, once, the floor drawn the way this
+(its shaders and a point light); each render line also gives, once, the floor drawn the way this
 project now draws (bench.ggui_floor --patched), which leaves out GGUI's per-pixel light.
 """
 import json
