@@ -185,9 +185,9 @@ def main(argv=None):
 
     try:
         for s in names:
-            n = scenes.load(s).n
+            sc = scenes.load(s)
             got = []
-            runs = window_against_floor(s, ["--scene", s], n, 1)
+            runs = window_against_floor(s, ["--scene", s], sc.n, 1)
             for rows in runs or ():
                 ref = bench_ms(s, a.frames, env, tmp)
                 if ref is None:
@@ -197,7 +197,7 @@ def main(argv=None):
                 failed += 1
                 continue
             hand = " (the benchmark's frames include its scripted hand, the window's do not)" \
-                if scenes.load(s).drags else ""
+                if sc.drags else ""
             print(rounds_line(s, "window sim / --bench", got) + hand, flush=True)
         if not a.no_extras:
             s, n = names[0], scenes.load(names[0]).n

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import taichi as ti
+from taichi.lang.impl import current_cfg
 from taichi.ui.utils import get_field_info
 
 from . import geometry, yarns
@@ -132,6 +133,7 @@ class LitVertices:
         self.nrm = ti.Vector.field(3, ti.f32, nv)
         self.col = ti.Vector.field(3, ti.f32, nv)
         self.lit = ti.Vector.field(3, ti.f32, nv)
+        self._vbo = self._ibo = None         # GGUI's buffers (ggui_buffers)
 
     @ti.kernel
     def light_vertices(self, n: ti.i32, light: ti.types.vector(3, ti.f32)):
@@ -166,7 +168,7 @@ class LitVertices:
         fraying's yarn rooms (every structural segment as a tube) 250,000 vertices and a
         million indices a frame at 72 x 72, where none or few are drawn."""
         nv, ni = self.drawn_vertices, 3 * self.triangle_count
-        if getattr(self, "_vbo", None) is None:
+        if self._vbo is None:               # (made on the first GGUI draw: the software renderer needs none)
             self._vbo = np.zeros((self.pos.shape[0], 12), np.float32)
             self._ibo = np.zeros(self.idx.shape[0], np.int32)
         self.pack_ggui(self._vbo, nv, self._ibo, ni)
@@ -388,7 +390,6 @@ def _to_rgb8(img):
     """(width, height, C) float buffer with y up -> (height, width, 3) uint8 with row 0 on top
     (one pass in a kernel, 2.7 ms a 640 x 480 frame here: numpy's clip, transpose, scale and
     cast took 9.7 ms, half of a recorded frame's render)."""
-    from taichi.lang.impl import current_cfg
     if current_cfg().arch not in (ti.x64, ti.arm64):        # (a device would copy both ways)
         rgb = np.clip(img[..., :3], 0, 1).transpose(1, 0, 2)[::-1]
         return np.ascontiguousarray((rgb * 255 + 0.5).astype(np.uint8))
