@@ -91,7 +91,7 @@ def cache_folder():
 # ------------------------------------------------------------------ compile progress
 PREFIX = "tearcloth:"           # every progress line starts so (README, docs/performance.md: start-up)
 SLOW = 0.5                      # a first launch this long (s) gets a progress line of its own
-_compile = {"seconds": 0.0, "kernels": 0, "active": []}
+_compile = {"seconds": 0.0, "kernels": 0, "active": [], "levels": {}}
 
 
 def _watch_compiles():
@@ -110,7 +110,8 @@ def _watch_compiles():
         seen.add(key)
         t0 = time.perf_counter()
         try:
-            return launch(self, t_kernel, *args)
+            with _compile_level(self, args):
+                return launch(self, t_kernel, *args)
         finally:
             dt = time.perf_counter() - t0
             _compile["seconds"] += dt
@@ -119,6 +120,39 @@ def _watch_compiles():
                 _compile["active"][-1].compiled(self.func.__name__, dt)
     timed._timed = True
     Kernel.launch_kernel = timed
+
+
+def skips_taichi_cse(func):
+    """Below @ti.kernel on a data-oriented class's kernel: where its owner's `skip_taichi_cse`
+    is true at the kernel's first launch, Taichi compiles it without its whole-kernel
+    common-subexpression pass (`opt_level` 0 for that compile only; LLVM's own CSE and
+    optimisation still run). That pass grows faster than linearly with a kernel's size: it was
+    85 % of the tear scene's cold compile of the lanes' frame (Taichi's scoped profiler), 102
+    s of 105 in all against 19 s without it (docs/performance.md, start-up)."""
+    func._cse_by_owner = True
+    return func
+
+
+@contextlib.contextmanager
+def _compile_level(kernel, args):
+    """The compile config's opt_level for one kernel's first launch (where Taichi compiles it
+    and keys it in its caches: later launches reuse the key, whatever the config then says)."""
+    cfg = ti.lang.impl.current_cfg()
+    level = cfg.opt_level
+    if (getattr(kernel.func, "_cse_by_owner", False) and args
+            and getattr(args[0], "skip_taichi_cse", False)):
+        cfg.opt_level = 0
+    owner = id(args[0]) if args else None
+    _compile["levels"].setdefault((owner, kernel.func.__name__), set()).add(cfg.opt_level)
+    try:
+        yield
+    finally:
+        cfg.opt_level = level
+
+
+def compile_levels(owner, name):
+    """The opt_levels owner's kernel `name` was compiled (or loaded) at, in this process."""
+    return set(_compile["levels"].get((id(owner), name), ()))
 
 
 def say(text, log=None):

@@ -10,7 +10,7 @@ import taichi as ti
 
 import scenes
 from cloth import Cloth, Sphere, stability
-from cloth import model
+from cloth import model, runtime
 from cloth.script import DragScript
 from helpers import mesh_problems, small, small_tear
 
@@ -209,6 +209,9 @@ def test_a_rip_on_the_lanes_tears_as_far_as_the_step_path(integrator):
             assert a.stats()["torn"] == b.stats()["torn"]
             assert np.array_equal(a.model.spring_alive.to_numpy()[:S], b.model.spring_alive.to_numpy()[:S])
     assert first is not None
+    # the lanes' frame compiled without Taichi's CSE pass (runtime.skips_taichi_cse), its
+    # motion the step path's through the first tear
+    assert runtime.compile_levels(a.solver.lanes, "frame") == {0}
     ta, tb = a.stats()["torn"], b.stats()["torn"]
     assert tb > 20 and ta >= 0.75 * tb
     assert mesh_problems(a) == []

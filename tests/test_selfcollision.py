@@ -190,7 +190,7 @@ def test_on_the_lanes_the_pass_is_the_step_paths(integrator, parallel, monkeypat
     # the next frames the projection moves particles on both, and the lanes (a frame as one
     # serial kernel, or a parallel launch a substep) give the step path's motion to round-off.
     import taichi as ti
-    from cloth import model
+    from cloth import model, runtime
     if parallel:
         monkeypatch.setattr(model, "PARALLEL_MIN_LANES", 0)
     sc = dataclasses.replace(scenes.load("fold"), integrator=integrator).validate()
@@ -210,6 +210,9 @@ def test_on_the_lanes_the_pass_is_the_step_paths(integrator, parallel, monkeypat
         moved += int((np.abs(s.dx.to_numpy()[:s.n_act[None]]).max(axis=1) > 0).sum())
         assert a.stats()["self_gap"] == pytest.approx(b.stats()["self_gap"], abs=1e-9)
     assert moved > 20 and a.stats()["self_gap"] < T      # the layers pressed on each other
+    # with its self-collision pass the lanes' frame keeps Taichi's CSE (runtime.skips_taichi_cse)
+    kernel = "one_substep" if parallel else "frame"
+    assert runtime.compile_levels(a.solver.lanes, kernel) == {1}
 
 
 def test_lists_made_under_another_integrator_are_placed_on_the_lanes_before_use():

@@ -64,7 +64,7 @@ from ..passes import NONE_BAD, blown_up, first_bad
 from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
                        sphere_contact, spring_coefficient, spring_stiffness, tether_bound,
                        wind_coefficient, xpbd_dlambda)
-from ..runtime import Launcher, own_attributes_first
+from ..runtime import Launcher, own_attributes_first, skips_taichi_cse
 from ..selfcollision import SPEED as SELF_SPEED
 from ..tearing.base import Change
 
@@ -209,6 +209,10 @@ class Lanes:
         # positions at the last rebuild of the neighbour lists (the move check)
         self.selfc = physics.selfc if f.self_collision else None
         self.self_colliding = self.selfc is not None
+        # the frame kernels compile without Taichi's CSE pass (runtime.skips_taichi_cse): the
+        # same frame times where no self-collision pass is in them (tear, rip, drape), 10 to
+        # 15 % slower frames with it (fold), so those keep the pass
+        self.skip_taichi_cse = not self.self_colliding
         if self.self_colliding:
             self.xb = g.vector(W, real, (3, R, n))
             # the self-collision slot of each lane (-1: none listed), the chunks with one, the
@@ -482,6 +486,7 @@ class Lanes:
         return -1
 
     @ti.kernel
+    @skips_taichi_cse
     def frame(self, start: ti.i32, substeps: ti.i32, a: ti.types.vector(3, ti.f64),
               b: ti.types.vector(3, ti.f64), moving: ti.i32, wind: ti.template(),
               sweeps: ti.template(), tear: ti.template(), keep: ti.template(),
@@ -507,6 +512,7 @@ class Lanes:
         return r
 
     @ti.kernel
+    @skips_taichi_cse
     def one_substep(self, s: ti.i32, substeps: ti.i32, a: ti.types.vector(3, ti.f64),
                     b: ti.types.vector(3, ti.f64), moving: ti.i32, wind: ti.template(),
                     sweeps: ti.template(), tear: ti.template(), iters: ti.template()) -> ti.i32:
