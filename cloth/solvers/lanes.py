@@ -331,6 +331,7 @@ class Lanes:
             self.ex_x[b, p - self.P0], self.ex_v[b, p - self.P0] = x, v
 
     @ti.kernel
+    @skips_taichi_cse
     def gather(self, b: ti.i32):
         """State, masses, the hand and normals -> the lanes (ghosts included) and the extras."""
         self.gather_state(b)
@@ -378,6 +379,7 @@ class Lanes:
         self._refresh(b, np.asarray(parts or [-1], np.int32), np.asarray(moved or [-1], np.int32))
 
     @ti.kernel
+    @skips_taichi_cse
     def _refresh(self, b: ti.i32, parts: ti.types.ndarray(), moved: ti.types.ndarray()):
         m, st = self.model, self.state
         ti.loop_config(serialize=True)
@@ -411,6 +413,7 @@ class Lanes:
                         self.m[gr - GHOST, j][l] = m.m[p]
 
     @ti.kernel
+    @skips_taichi_cse
     def scatter(self, b: ti.i32) -> ti.i32:
         """Lane buffer b and the extras -> the State's x and v. Returns the blow-up check on
         the way (Physics.find_nonfinite's: the smallest index of a particle whose x or v is
@@ -1430,6 +1433,7 @@ class Lanes:
         self.ex_synced = len(self.extra_springs)
 
     @ti.kernel
+    @skips_taichi_cse
     def _sync(self, particles: ti.types.ndarray(), slots: ti.types.ndarray(),
               values: ti.types.ndarray(), count: ti.i32, new: ti.types.ndarray(), first: ti.i32,
               n_ex: ti.i32, cut: ti.types.ndarray()):
