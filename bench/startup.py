@@ -3,6 +3,12 @@ full speed, and a headless recording's whole run, each cold (an empty Taichi cac
 and warm (the same command again, on that cache):
 
     python -m bench.startup [--scene tear] [--frames 60] [--only app|headless]
+    python -m bench.startup --cse [--scene tear]
+
+--cse times the scene's first frame (as the window builds it) on an empty cache with the lanes'
+kernels compiled without Taichi's whole-kernel CSE pass (TEARCLOTH_TAICHI_CSE=0; as shipped
+where the lanes have no self-collision pass, runtime.skips_taichi_cse) and with it (=1), and
+the warm frame of each (median of 40).
 
 "Moving at full speed" is the first frame whose `sim_ms` is within 10 % of the median of the
 window's frames 20 to 60 (its warm speed). The app runs under Xvfb (GGUI on lavapipe) at its
@@ -82,12 +88,48 @@ def time_headless(scene, frames, env, tmp):
     return time.perf_counter() - t0
 
 
+CSE_CHILD = """
+import statistics, sys, time
+import cloth
+from cloth.runtime import init
+init("cpu")
+import scenes
+from cloth.sim import Cloth
+c = Cloth(scenes.load(sys.argv[1]), interactive=True)
+t = time.perf_counter(); c.step(); first = time.perf_counter() - t
+ms = []
+for _ in range(40):
+    t = time.perf_counter(); c.step(); ms.append(1e3 * (time.perf_counter() - t))
+print(first, statistics.median(ms))
+"""
+
+
+def time_cse(scene, env, tmp):
+    """(first frame s, warm frame ms) with the CSE pass skipped (as shipped) and kept."""
+    for keep in ("0", "1"):
+        cache = os.path.join(tmp, f"cache-cse-{keep}")
+        r = subprocess.run([sys.executable, "-c", CSE_CHILD, scene], cwd=ROOT, capture_output=True,
+                           text=True, env=dict(env, TI_OFFLINE_CACHE_FILE_PATH=cache,
+                                               TEARCLOTH_TAICHI_CSE=keep, PYTHONPATH=ROOT))
+        if r.returncode:
+            print(f"cse {scene}: exit code {r.returncode} "
+                  f"({(r.stderr.strip().splitlines() or ['no message'])[-1]})", flush=True)
+            return 1
+        first, ms = (float(v) for v in r.stdout.split())
+        what = "kept (TEARCLOTH_TAICHI_CSE=1)" if keep == "1" else "skipped (=0)"
+        print(f"{scene}, Taichi's CSE pass on the lanes' frame {what}: first frame {first:.1f} s "
+              f"cold, warm frame {ms:.2f} ms", flush=True)
+    return 0
+
+
 def main(argv=None):
     ap = Parser(prog="python -m bench.startup", description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="tear", help="scene (default tear, the app's first)")
     ap.add_argument("--frames", type=int, default=60, help="frames of the headless run (60)")
     ap.add_argument("--only", choices=("app", "headless"), help="one of the two")
     ap.add_argument("--timeout", type=float, default=900, help="seconds an app start may take")
+    ap.add_argument("--cse", action="store_true",
+                    help="the first frame's cold compile with Taichi's CSE pass skipped and kept")
     a = ap.parse_args(argv)
     if a.scene not in scenes.ORDER:
         ap.error(f"unknown scene '{a.scene}'; known: {', '.join(scenes.ORDER)}")
@@ -99,6 +141,8 @@ def main(argv=None):
           flush=True)
     failed, xvfb = 0, None
     try:
+        if a.cse:
+            return time_cse(a.scene, env, tmp)
         if a.only != "headless":
             xvfb, display = start_xvfb(70)
             if xvfb is None:

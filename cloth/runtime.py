@@ -104,14 +104,21 @@ def _watch_compiles():
     launch, seen = Kernel.launch_kernel, set()
 
     def timed(self, t_kernel, *args):
+        # a kernel marked skips_taichi_cse gets its compile level at every launch: the ids of
+        # the kernels ti.reset() frees come back, so `seen` may take a new one for an old one
+        if getattr(self.func, "_cse_by_owner", False):
+            with _compile_level(self, args):
+                return first_timed(self, t_kernel, args)
+        return first_timed(self, t_kernel, args)
+
+    def first_timed(self, t_kernel, args):
         key = id(t_kernel)
         if key in seen:
             return launch(self, t_kernel, *args)
         seen.add(key)
         t0 = time.perf_counter()
         try:
-            with _compile_level(self, args):
-                return launch(self, t_kernel, *args)
+            return launch(self, t_kernel, *args)
         finally:
             dt = time.perf_counter() - t0
             _compile["seconds"] += dt
@@ -122,25 +129,30 @@ def _watch_compiles():
     Kernel.launch_kernel = timed
 
 
+# bench.startup --cse: "1" keeps the pass on every marked kernel, "0" skips it on every one
+FORCE_CSE = os.environ.get("TEARCLOTH_TAICHI_CSE")
+
+
 def skips_taichi_cse(func):
     """Below @ti.kernel on a data-oriented class's kernel: where its owner's `skip_taichi_cse`
     is true at the kernel's first launch, Taichi compiles it without its whole-kernel
     common-subexpression pass (`opt_level` 0 for that compile only; LLVM's own CSE and
-    optimisation still run). That pass grows faster than linearly with a kernel's size: it was
-    85 % of the tear scene's cold compile of the lanes' frame (Taichi's scoped profiler), 102
-    s of 105 in all against 19 s without it (docs/performance.md, start-up)."""
+    optimisation still run). That pass grows faster than linearly with a kernel's size and was
+    most of a cold compile of the lanes' frame (`python -m bench.startup --cse` times both;
+    docs/performance.md, start-up)."""
     func._cse_by_owner = True
     return func
 
 
 @contextlib.contextmanager
 def _compile_level(kernel, args):
-    """The compile config's opt_level for one kernel's first launch (where Taichi compiles it
-    and keys it in its caches: later launches reuse the key, whatever the config then says)."""
+    """The compile config's opt_level while a marked kernel launches (its first launch compiles
+    it and keys it in Taichi's caches; later launches reuse that key)."""
     cfg = ti.lang.impl.current_cfg()
     level = cfg.opt_level
-    if (getattr(kernel.func, "_cse_by_owner", False) and args
-            and getattr(args[0], "skip_taichi_cse", False)):
+    skip = getattr(kernel.func, "_cse_by_owner", False) and args and (
+        getattr(args[0], "skip_taichi_cse", False) if FORCE_CSE is None else FORCE_CSE == "0")
+    if skip:
         cfg.opt_level = 0
     owner = id(args[0]) if args else None
     _compile["levels"].setdefault((owner, kernel.func.__name__), set()).add(cfg.opt_level)
@@ -332,7 +344,8 @@ class _Compiled:
     def __init__(self, prog, kernel, obj, args, count):
         t_kernel = kernel.compiled_kernels[kernel.ensure_compiled(obj, *args)]
         self.prog, self.ctx = prog, t_kernel.make_launch_context()
-        self.compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
+        with _compile_level(kernel, (obj,)):        # the config the first call compiled with
+            self.compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
         self.last = [None] * count
 
 

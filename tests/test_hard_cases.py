@@ -101,15 +101,20 @@ def test_thrown_at_30_m_s_onto_a_thin_box_nothing_tunnels_through():
     assert c.positions()[:, 1].min() >= -0.19 - 1e-6, "a particle went through the board"
 
 
-def test_a_particle_yanked_far_and_fast_is_limited_or_tears():
-    for tear in (0.0, 0.3):
-        sc = dataclasses.replace(scenes.load("tear"), tear_strain=tear,
-                                 drags=(Drag(grab=(0.5, 1.0), start=0.0, end=0.05,
-                                             offset=(0.0, -3.0, 3.0)),))
-        c = Cloth(sc)
-        assert outcome(c, 30, DragScript(c, sc.drags)) in ("sane", "unstable")
-        if tear:
-            assert c.stats()["torn"] > 0
+@pytest.mark.parametrize("tear", [0.0, 0.3])
+def test_a_particle_yanked_far_and_fast_tears_or_reports_the_blowup(tear):
+    # The free edge's middle pulled 4.2 m (up and out, the hand above the floor) in 0.05 s,
+    # 85 m/s, from a 1 m sheet pinned along its top: no strain limit can hold that, so without
+    # tearing the run reports its blow-up (Provot's pass cannot move the held particle); with
+    # tearing the sheet lets go and ends sane. (Pulled down instead, the hand went 2.4 m under
+    # the floor, and the piece it tore off, held up by the floor, blew up too.)
+    sc = dataclasses.replace(scenes.load("tear"), tear_strain=tear,
+                             drags=(Drag(grab=(0.5, 1.0), start=0.0, end=0.05,
+                                         offset=(0.0, 3.0, 3.0)),))
+    c = Cloth(sc)
+    assert outcome(c, 30, DragScript(c, sc.drags)) == ("sane" if tear else "unstable")
+    if tear:
+        assert c.stats()["torn"] > 0
 
 
 def test_zero_length_and_nearly_degenerate_springs():

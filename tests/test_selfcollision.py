@@ -158,7 +158,10 @@ def test_a_ripped_flap_lands_on_the_sheet_not_through_it(on):
         gap, _ = closest_non_neighbours(c)
         assert gap >= 0.5 * T
     else:
-        assert crossings >= 10, f"only {crossings} flap particles went through the sheet"
+        # how many go through is chaotic: on this CPU 21 of 26 with the lanes' frame compiled
+        # with Taichi's CSE pass (TEARCLOTH_TAICHI_CSE=1; the flap ends folded 5 cm up), 3 as
+        # shipped (it ends flat in the sheet); with self-collision on, none on any CPU
+        assert crossings >= 1, "no flap particle went through the sheet"
 
 
 def test_scenes_that_do_not_declare_it_compile_none_of_it():

@@ -77,3 +77,10 @@ def test_precompile_goes_alone(run_main):
     r = run_main("--precompile", "--headless", "--out", "x.mp4")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "--precompile" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_the_startup_bench_refuses_an_unknown_scene_in_one_line():
+    bad = subprocess.run([sys.executable, "-m", "bench.startup", "--cse", "--scene", "nope"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "unknown scene 'nope'" in bad.stderr
+    assert bad.stderr.count("\n") == 1, bad.stderr

@@ -2,6 +2,7 @@
 import dataclasses
 
 import numpy as np
+import taichi as ti
 import pytest
 
 from conftest import skip_or_fail
@@ -184,16 +185,19 @@ def test_background_shows_through_a_tear(which):
 
 def test_tearing_on_with_nothing_tearing_moves_the_cloth_exactly_as_tearing_off():
     # until the first tear a tearable grid gathers its forces from the grid stencil, the same
-    # arithmetic as a cloth that cannot tear; after it, from the spring lists tearing edits
+    # arithmetic as a cloth that cannot tear; after it, from the spring lists tearing edits.
+    # The two frames are different kernels, compiled without Taichi's CSE pass
+    # (runtime.skips_taichi_cse), and LLVM's fast-math orders their sums differently: float64,
+    # where they part by 2e-15 m and 2e-12 m/s over these 20 frames (float32: 9e-7 m)
     base = small(small_tear(), n=16, drags=())
-    off = Cloth(dataclasses.replace(base, tear_strain=0.0).validate())
-    idle = Cloth(dataclasses.replace(base, tear_strain=5.0).validate())     # never reached
+    off = Cloth(dataclasses.replace(base, tear_strain=0.0).validate(), real=ti.f64)
+    idle = Cloth(dataclasses.replace(base, tear_strain=5.0).validate(), real=ti.f64)   # never reached
     for _ in range(20):
         off.step()
         idle.step()
     assert idle.tearing.breaks == 0
-    assert np.array_equal(off.positions(), idle.positions())
-    assert np.array_equal(off.velocities(), idle.velocities())
+    assert np.abs(off.positions() - idle.positions()).max() < 1e-12
+    assert np.abs(off.velocities() - idle.velocities()).max() < 1e-9
 
 
 def in_plane_k_over_m(c):
