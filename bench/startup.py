@@ -5,10 +5,10 @@ and warm (the same command again, on that cache):
     python -m bench.startup [--scene tear] [--frames 60] [--only app|headless]
     python -m bench.startup --cse [--scene tear]
 
---cse times the scene's first frame (as the window builds it) on an empty cache with the lanes'
-kernels compiled without Taichi's whole-kernel CSE pass (TEARCLOTH_TAICHI_CSE=0; as shipped
-where the lanes have no self-collision pass, runtime.skips_taichi_cse) and with it (=1), and
-the warm frame of each (median of 40).
+--cse times the scene's first frame (as the window builds it; the cloth's own set-up kernels
+not counted) on an empty cache with the lanes' kernels compiled without Taichi's whole-kernel
+CSE pass (TEARCLOTH_TAICHI_CSE=0; as shipped where the lanes have no self-collision pass,
+runtime.skips_taichi_cse) and with it (=1), and the median of the next 40 frames of each.
 
 "Moving at full speed" is the first frame whose `sim_ms` is within 10 % of the median of the
 window's frames 20 to 60 (its warm speed). The app runs under Xvfb (GGUI on lavapipe) at its

@@ -91,7 +91,7 @@ def cache_folder():
 # ------------------------------------------------------------------ compile progress
 PREFIX = "tearcloth:"           # every progress line starts so (README, docs/performance.md: start-up)
 SLOW = 0.5                      # a first launch this long (s) gets a progress line of its own
-_compile = {"seconds": 0.0, "kernels": 0, "active": [], "levels": {}}
+_compile = {"seconds": 0.0, "kernels": 0, "active": []}
 
 
 def _watch_compiles():
@@ -152,19 +152,21 @@ def _compile_level(kernel, args):
     level = cfg.opt_level
     skip = getattr(kernel.func, "_cse_by_owner", False) and args and (
         getattr(args[0], "skip_taichi_cse", False) if FORCE_CSE is None else FORCE_CSE == "0")
-    if skip:
-        cfg.opt_level = 0
-    owner = id(args[0]) if args else None
-    _compile["levels"].setdefault((owner, kernel.func.__name__), set()).add(cfg.opt_level)
     try:
+        if skip:
+            cfg.opt_level = 0
+        if args:        # kept on the owner: an id() outlives its object
+            args[0].__dict__.setdefault("_compile_levels", {}).setdefault(
+                kernel.func.__name__, set()).add(cfg.opt_level)
         yield
     finally:
         cfg.opt_level = level
 
 
 def compile_levels(owner, name):
-    """The opt_levels owner's kernel `name` was compiled (or loaded) at, in this process."""
-    return set(_compile["levels"].get((id(owner), name), ()))
+    """The opt_levels the owner's kernel `name` launched at (each launch of a kernel marked
+    skips_taichi_cse; its first compiled it at that level)."""
+    return set(getattr(owner, "__dict__", {}).get("_compile_levels", {}).get(name, ()))
 
 
 def say(text, log=None):

@@ -9,6 +9,9 @@ sys.path.insert(0, ROOT)
 if not os.environ.get("XDG_RUNTIME_DIR"):      # GGUI (Vulkan WSI) wants a private folder
     os.environ["XDG_RUNTIME_DIR"] = tempfile.mkdtemp(prefix="xdg-")
 
+# bench.startup --cse's switch of Taichi's CSE pass: the tests run the levels as shipped
+os.environ.pop("TEARCLOTH_TAICHI_CSE", None)
+
 import cloth  # noqa: E402,F401  (quiet taichi start-up)
 from cloth.runtime import init  # noqa: E402
 

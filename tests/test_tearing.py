@@ -183,7 +183,7 @@ def test_background_shows_through_a_tear(which):
     assert cloth_rows.min() < rows.min() and cloth_rows.max() > rows.max()   # cloth both sides
 
 
-def test_tearing_on_with_nothing_tearing_moves_the_cloth_exactly_as_tearing_off():
+def test_tearing_on_with_nothing_tearing_moves_the_cloth_as_tearing_off_to_round_off():
     # until the first tear a tearable grid gathers its forces from the grid stencil, the same
     # arithmetic as a cloth that cannot tear; after it, from the spring lists tearing edits.
     # The two frames are different kernels, compiled without Taichi's CSE pass
@@ -192,6 +192,7 @@ def test_tearing_on_with_nothing_tearing_moves_the_cloth_exactly_as_tearing_off(
     base = small(small_tear(), n=16, drags=())
     off = Cloth(dataclasses.replace(base, tear_strain=0.0).validate(), real=ti.f64)
     idle = Cloth(dataclasses.replace(base, tear_strain=5.0).validate(), real=ti.f64)   # never reached
+    assert off.solver.lanes is not None and idle.solver.lanes is not None
     for _ in range(20):
         off.step()
         idle.step()

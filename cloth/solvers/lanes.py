@@ -209,9 +209,10 @@ class Lanes:
         # positions at the last rebuild of the neighbour lists (the move check)
         self.selfc = physics.selfc if f.self_collision else None
         self.self_colliding = self.selfc is not None
-        # the frame kernels compile without Taichi's CSE pass (runtime.skips_taichi_cse): the
-        # same frame times where no self-collision pass is in them (tear, rip, drape), 10 to
-        # 15 % slower frames with it (fold), so those keep the pass
+        # the lanes' kernels compile without Taichi's CSE pass (runtime.skips_taichi_cse) where
+        # no self-collision pass is in them: tear's frame about 4 % slower, rip's and drape's
+        # within the noise; fold's 14 % slower, so self-colliding lanes keep the pass
+        # (docs/performance.md, start-up)
         self.skip_taichi_cse = not self.self_colliding
         if self.self_colliding:
             self.xb = g.vector(W, real, (3, R, n))
