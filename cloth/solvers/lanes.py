@@ -209,11 +209,6 @@ class Lanes:
         # positions at the last rebuild of the neighbour lists (the move check)
         self.selfc = physics.selfc if f.self_collision else None
         self.self_colliding = self.selfc is not None
-        # the lanes' kernels compile without Taichi's CSE pass (runtime.skips_taichi_cse) where
-        # no self-collision pass is in them: tear's frame about 4 % slower, rip's and drape's
-        # within the noise; fold's 14 % slower, so self-colliding lanes keep the pass
-        # (docs/performance.md, start-up)
-        self.skip_taichi_cse = not self.self_colliding
         if self.self_colliding:
             self.xb = g.vector(W, real, (3, R, n))
             # the self-collision slot of each lane (-1: none listed), the chunks with one, the
@@ -225,6 +220,14 @@ class Lanes:
             self.at_epoch = g.field(ti.i32, ())
         self.extra_springs = []         # python mirror of ex_springs
         self.extra_set = set()
+
+    @property
+    def skip_taichi_cse(self):
+        """The lanes' kernels compile without Taichi's CSE pass (runtime.skips_taichi_cse)
+        where no self-collision pass is in them: tear's frame about 4 % slower, rip's and
+        drape's within the noise; fold's 14 % slower, so self-colliding lanes keep the pass
+        (docs/performance.md, start-up)."""
+        return not self.self_colliding
 
     def ready(self):
         """After the fields exist: lane masks, the spring table, and the masks and extras of
