@@ -78,6 +78,7 @@ def parse(argv):
                    help="compile what the app and --headless/--bench need for every scene (or the "
                         "--scene given) into Taichi's disk cache, with progress: before a lesson")
     p.add_argument("--precompile-app", action="store_true", help=argparse.SUPPRESS)  # its child
+    p.add_argument("--app-child", action="store_true", help=argparse.SUPPRESS)  # ui/background.py
     a = p.parse_args(argv)
     given = sys.argv if argv is None else argv
     if a.precompile and (a.headless or a.bench or a.plot is not None or a.compare or a.lesson
@@ -204,6 +205,7 @@ def main(argv=None):
     """Every mode that runs one simulation reports an instability the same way: one line, exit
     code 1, no traceback (the headless recorder also keeps the video up to it)."""
     a = parse(sys.argv[1:] if argv is None else argv)
+    a.argv = sys.argv[1:] if argv is None else None   # (ui/background.py repeats it)
     import cloth  # (quiet taichi start-up)
     from cloth.runtime import end_cleanly_on_sigterm, exit_code
     if argv is None:                # the command line, not a caller's process

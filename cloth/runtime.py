@@ -199,6 +199,15 @@ class Compiling:
         return self
 
     @staticmethod
+    def last(key):
+        """{"seconds", "kernels"} of the set filed under key last time, or None."""
+        return _estimates().get(key)
+
+    @staticmethod
+    def remember(key, seconds, kernels=0):
+        _estimates(key, {"seconds": round(seconds, 1), "kernels": kernels})
+
+    @staticmethod
     def hint(key, last=None):
         """How long the set filed under key took last time (`last`, if read already), in words."""
         last = last or _estimates().get(key)
@@ -268,6 +277,11 @@ def end_cleanly_on_sigterm():
         _terminated.append(True)
         raise KeyboardInterrupt
     signal.signal(signal.SIGTERM, on_term)
+
+
+def terminated():
+    """Has SIGTERM reached this process (end_cleanly_on_sigterm)?"""
+    return bool(_terminated)
 
 
 def exit_code(code):

@@ -11,6 +11,9 @@ if not os.environ.get("XDG_RUNTIME_DIR"):      # GGUI (Vulkan WSI) wants a priva
 
 # bench.startup --cse's switch of Taichi's CSE pass: the tests run the levels as shipped
 os.environ.pop("TEARCLOTH_TAICHI_CSE", None)
+# the app's first frame in its own process, never in tests that do not ask for it (ui/background.py:
+# "auto" decides by last time's compile, which would make a window test's path depend on the cache)
+os.environ["TEARCLOTH_SECOND_PROCESS"] = "0"
 
 import cloth  # noqa: E402,F401  (quiet taichi start-up)
 from cloth.runtime import init  # noqa: E402

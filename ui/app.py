@@ -16,6 +16,7 @@ from cloth import solvers, tearing
 from cloth.scene import Scene, unit_of
 from cloth.sim import Unstable
 
+from . import background
 from . import camera as cam_mod
 from . import record, render
 from .compare import CompareFrame, Copies, parse, widen
@@ -42,14 +43,16 @@ CUT_RADIUS = 0.75           # grid spacings around the cursor's hit whose spring
 
 
 class App:
-    def __init__(self, scene, args, sets=(), copies=None, hidden=False):
+    def __init__(self, scene, args, sets=(), copies=None, hidden=False, compiler=None,
+                 child=None):
         self.args, self.hidden = args, hidden
-        try:
-            self.window = ti.ui.Window(f"Tearcloth - {scene.name}", (args.width, args.height),
-                                       vsync=not hidden, show_window=not hidden)
-        except RuntimeError as e:
-            raise SystemExit(f"main.py: error: cannot open a window ({e}); on a machine "
-                             f"without a display use --headless --out FILE.mp4") from None
+        self.compiler = compiler        # a first window: the app compiling in a second process
+        self.child = child              # that second process: hands over once its first frame is done
+        # the first frame's block is timed for the next start (a second process or not)
+        self.timing = not (hidden or compiler) and getattr(args, "argv", None) is not None
+        # the second process opens its window once its first frame is done (show): GGUI in
+        # 1.7.4 cannot show a hidden window later, and closing one of two crashes the other
+        self.window = None if child else open_window(scene.name, args, hidden)
         self.session = copies or Session(scene, seed=args.seed, sets=sets,
                                          record=bool(args.record_input), loader=scenes.load)
         self.lesson = getattr(args, "lesson_info", None)
@@ -65,6 +68,23 @@ class App:
         self.drawn = False              # a frame shown yet (the start-up bench reads the line)
         self.plots = args.plots and self.make_plots()
         self.view_for(self.session.cloth)
+
+    VIEW = ("paused", "strain", "wire", "panel")
+
+    def view(self):
+        """What the first window hands the second process's window: the camera, the switches."""
+        return {"orbit": self.orbit.to_dict(), **{k: getattr(self, k) for k in self.VIEW}}
+
+    def show(self, view):
+        """The second process's window, opened once its first frame is done, with the view the
+        first window had."""
+        self.window = open_window(self.cloth.scene.name, self.args, False)
+        self.fit_frame()
+        if view:
+            self.orbit = cam_mod.Orbit.from_dict(view.pop("orbit"))
+            for k, v in view.items():
+                if k in self.VIEW:
+                    setattr(self, k, v)
 
     def make_plots(self):
         """One set of live plots, or one along the bottom of each copy's part of the window."""
@@ -115,8 +135,8 @@ class App:
         cloth frays or is drawn as yarns (key y: made when it is first pressed)."""
         cp = self.copies
         self.frame = CompareFrame(cp) if cp else render.Frame(self.cloth)
-        self.renderer = render.GGUIRenderer(self.frame, self.args.width, self.args.height,
-                                            window=self.window)
+        self.renderer = self.window and render.GGUIRenderer(
+            self.frame, self.args.width, self.args.height, window=self.window)
 
     def yarns_fit(self):
         cloths = self.copies.cloths if self.copies else [self.cloth]
@@ -124,7 +144,7 @@ class App:
 
     # ---------------------------------------------------------------- input
     def aspect(self):
-        w, h = self.window.get_window_shape()
+        w, h = self.window.get_window_shape() if self.window else (self.args.width, self.args.height)
         return w / max(h, 1)
 
     def handle_keys(self):
@@ -136,6 +156,8 @@ class App:
                 shifted = True
             elif k == ti.ui.ESCAPE:
                 w.running = False
+            elif self.compiler and k not in (" ", "s", "w", "h", ti.ui.UP, ti.ui.DOWN):
+                continue                    # (a first window: nothing reaches the cloth)
             elif k == " ":
                 self.paused = not self.paused
             elif k == "n":
@@ -179,6 +201,8 @@ class App:
                 self.orbit.pan(d[0], d[1])
             else:
                 self.orbit.rotate(d[0], d[1])
+        if self.compiler:
+            return
         if w.is_pressed(ti.ui.LMB) and w.is_pressed(ti.ui.CTRL) and self.grab is None:
             if d.any() or not self.cutting:        # on the press, then along the cursor's path
                 steps = 1 if not self.cutting else max(1, int(np.abs(d).max() / 0.004))
@@ -231,10 +255,27 @@ class App:
     def before_compile(self, s):
         """A cloth's first frame compiles its solver (seconds warm, minutes cold) and the window
         cannot redraw meanwhile (Taichi holds the GIL): draw the cloth once first, with a note
-        of what compiles, then step. No input event: the motion does not depend on it."""
+        of what compiles, then step. A first window (ui/background.py) draws the cloth still
+        instead until the second process has taken over. True: draw this frame without
+        stepping. No input event: the motion does not depend on it."""
+        cp = self.compiler
+        if cp is not None:
+            if cp.state == "ready" and not getattr(self, "handed", False):
+                cp.hand_over(self.view())
+                self.handed = True
+            if cp.state in ("shown", "ended"):
+                self.window.running = False
+                if cp.state == "shown":
+                    cp.handed()
+            cp.drawing()
+            from cloth.runtime import Compiling
+            c = self.cloth
+            self.compile_note = cp.note(c.describe(), Compiling.hint(c.compile_key()))
+            time.sleep(background.DRAW_S)
+            return True
         cloths = self.copies.cloths if self.copies else [s.cloth]
         waiting = [c for c in cloths if c.compiles_next()]
-        if not waiting or self.paused and not self.step_once:
+        if not waiting or self.paused and not self.step_once or self.window is None:
             self.compile_note = None
             return False
         if self.compile_note:           # drawn once: compile now (the next frame's step)
@@ -251,6 +292,8 @@ class App:
             with gui.sub_window("Compiling", 0.3, 0.02, 0.68, 0.1):
                 for part in wrap(self.compile_note, 90):
                     gui.text(part)
+        if self.compiler:
+            return
         sc = self.cloth.params
         if self.unstable:                    # the report, where the user looks, reset one key away
             with gui.sub_window("Unstable", 0.3, 0.02, 0.68, 0.16):
@@ -422,15 +465,15 @@ class App:
         last = time.perf_counter()
         orbit_sent = None
         try:
-            while w.running and (frames is None or frames > 0):
+            while (w is None or w.running) and (frames is None or frames > 0):
                 frames = frames and frames - 1
                 s = self.session            # (a lesson from the panel brings another)
                 self.step_once = False
-                if not self.hidden:         # (a hidden window has no events)
+                if not self.hidden and w:   # (a hidden window has no events)
                     self.handle_keys()
                 if s.cloth is not self.shown or s.starts != self.shown_starts:   # reset, scene
                     self.view_for(s.cloth)
-                if not self.hidden:
+                if not self.hidden and w:
                     self.handle_mouse()
                 o = self.orbit.to_dict()
                 if o != orbit_sent:
@@ -452,6 +495,16 @@ class App:
                         self.unstable = str(e)
                         self.paused = True
                 t1 = time.perf_counter()
+                if stepped and self.timing:
+                    background.remember(self.args, t1 - t0)
+                    self.timing = False
+                if stepped and self.child:      # the second process: its window takes over
+                    view = self.child.ready()
+                    if view is None:            # (the first window has gone: so has the user)
+                        break
+                    self.show(view)
+                    self.child.shown()
+                    self.child, w = None, self.window
                 if not self.yarns_fit():    # drawn as yarns (key y): room for the tubes
                     self.fit_frame()
                 self.frame.update(self.strain)
@@ -509,8 +562,35 @@ def wrap(text, width):
     return textwrap.wrap(text, width) or [""]
 
 
+def open_window(name, args, hidden):
+    try:
+        return ti.ui.Window(f"Tearcloth - {name}", (args.width, args.height), vsync=not hidden,
+                            show_window=not hidden)
+    except RuntimeError as e:
+        raise SystemExit(f"main.py: error: cannot open a window ({e}); on a machine "
+                         f"without a display use --headless --out FILE.mp4") from None
+
+
 def run(scene, args, sets=(), copies=None):
-    return App(scene, args, sets, copies).run()
+    """The app until it ends. Where its first frame blocked the window for long last time (or
+    never ran here), a first window stays live while the app compiles in a second process
+    that then takes over (ui/background.py); this process exits with that one's code."""
+    import copy
+    argv = getattr(args, "argv", None)
+    if getattr(args, "app_child", False):
+        return App(scene, args, sets, copies, child=background.Child.of_environment()).run()
+    if argv is None or not background.wanted(args):
+        return App(scene, args, sets, copies).run()
+    cp = background.Compiler(argv)
+    first = copy.copy(args)
+    first.stats = first.record_input = None         # (the second process writes them)
+    app = App(scene, first, sets, copies, compiler=cp)
+    code = app.run()
+    app.window.destroy()
+    if cp.state != "shown":                         # quit in the first window
+        cp.stop()
+        return code
+    return cp.wait()
 
 
 def precompile(scene, args):
