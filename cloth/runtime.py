@@ -204,8 +204,8 @@ class Compiling:
         return _estimates().get(key)
 
     @staticmethod
-    def remember(key, seconds, kernels=0):
-        _estimates(key, {"seconds": round(seconds, 1), "kernels": kernels})
+    def remember(key, seconds, kernels=0, **more):
+        _estimates(key, {"seconds": round(seconds, 1), "kernels": kernels, **more})
 
     @staticmethod
     def hint(key, last=None):

@@ -72,9 +72,14 @@ def test_a_cold_start_draws_while_a_second_process_compiles_then_hands_over(disp
     assert [r["frame"] for r in rows[:3]] == [1, 2, 3]
     head = open(rec).readline()
     assert '"frames": ' in head and int(head.split('"frames": ')[1].split("}")[0]) >= len(rows)
-    # its first frame was timed for the next start, which compiles in one process (warm: short)
-    times = open(s.cache / "tearcloth-compile-times.json").read()
-    assert '"the app: ' in times
+    # its first frame was timed (cold) for the next start, which loads the kernels in one process
+    assert '"cold": true' in open(s.cache / "tearcloth-compile-times.json").read()
+    stats2 = tmp_path / "s2.jsonl"
+    again = Started(display, tmp_path, "--scene", "hanging", "--stats", str(stats2))
+    again.until(lambda: len(lines(stats2)) >= 3, "3 stats rows")
+    again.escape()
+    assert again.p.wait(timeout=60) == 0
+    assert again.index("second process") is None, again.said
 
 
 def test_escape_while_the_second_process_compiles_ends_the_start_and_keeps_the_cache(

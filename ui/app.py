@@ -68,6 +68,9 @@ class App:
         self.drawn = False              # a frame shown yet (the start-up bench reads the line)
         self.plots = args.plots and self.make_plots()
         self.view_for(self.session.cloth)
+        if self.timing:                 # (before the first frame files its own estimate)
+            from cloth.runtime import Compiling
+            self.timing = "warm" if Compiling.last(self.cloth.compile_key()) else "cold"
 
     VIEW = ("paused", "strain", "wire", "panel")
 
@@ -496,7 +499,7 @@ class App:
                         self.paused = True
                 t1 = time.perf_counter()
                 if stepped and self.timing:
-                    background.remember(self.args, t1 - t0)
+                    background.remember(self.args, t1 - t0, self.timing == "cold")
                     self.timing = False
                 if stepped and self.child:      # the second process: its window takes over
                     view = self.child.ready()

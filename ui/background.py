@@ -3,9 +3,10 @@ stays live.
 
 Taichi holds Python's lock while it compiles a kernel (the tear scene's frame: about 20 s on a
 cold cache), so a window that compiles on its drawing thread cannot redraw and Escape waits.
-Where the last start's first frame blocked the window for WORTH_S or more (or none ran here),
-`python main.py ARGS` starts `main.py ARGS --app-child` at once: the real app, in a hidden
-window, which builds the cloth and compiles and steps its first frame. Meanwhile the first
+Where no start ran here yet, or the last one's first frame blocked the window for WORTH_S or
+more with its kernels from the cache (a start that compiled them leaves them for the next),
+`python main.py ARGS` starts `main.py ARGS --app-child` at once: the real app, without a window
+until its first frame is built, compiled and run. Meanwhile the first
 process opens a window that draws the still cloth with a note of what compiles, lets the
 camera move, and quits on Escape (ending the child). When the child's first frame is done it
 asks for the view (Child.ready), opens its own window with it and says so (Child.shown); the
@@ -43,11 +44,13 @@ def wanted(args):
     if switch in ("0", "1"):
         return switch == "1"
     last = Compiling.last(app_key(args))
-    return last is None or last["seconds"] >= WORTH_S
+    # a start that compiled its kernels leaves them in the cache: the next one loads them
+    return last is None or last["seconds"] >= WORTH_S and not last.get("cold")
 
 
-def remember(args, seconds):
-    Compiling.remember(app_key(args), seconds)
+def remember(args, seconds, cold):
+    """The first frame's time; cold: it compiled what it ran (nothing was filed for it)."""
+    Compiling.remember(app_key(args), seconds, cold=cold)
 
 
 class Compiler:
