@@ -2,7 +2,7 @@
 full speed, and a headless recording's whole run, each cold (an empty Taichi cache of its own)
 and warm (the same command again, on that cache):
 
-    python -m bench.startup [--scene tear] [--frames 60] [--only app|headless]
+    python -m bench.startup [--scene tear] [--frames 60] [--only app|headless|tab]
     python -m bench.startup --cse [--scene tear]
 
 --cse times the scene's first frame (as the window builds it; the cloth's own set-up kernels
@@ -11,7 +11,9 @@ CSE pass (TEARCLOTH_TAICHI_CSE=0; as shipped where the lanes have no self-collis
 runtime.skips_taichi_cse) and with it (=1), and the median of the next 40 frames of each.
 
 "Moving at full speed" is the first frame whose `sim_ms` is within 10 % of the median of the
-window's frames 20 to 60 (its warm speed). The app runs under Xvfb (GGUI on lavapipe) at its
+window's frames 20 to 60 (its warm speed). `--only tab` presses Tab in the window once each
+scene has written 60 frames (not at its first frame: its warm speed needs them) and times each
+scene from its Tab to full speed, cold then warm (a second app start that does the same). The app runs under Xvfb (GGUI on lavapipe) at its
 default 1024 x 768; the headless run is `main.py --headless --scene S --frames N --out x.mp4`.
 Each cache folder is new and removed afterwards: the user's own cache is not touched.
 """
@@ -78,6 +80,57 @@ def watch_app(scene, env, tmp, timeout):
     return drawn, arrived[first], warm
 
 
+def watch_tab(env, tmp, timeout):
+    """[(scene, seconds from its Tab to full speed)] in Tab's order from the app's first scene,
+    or a string saying why not."""
+    stats, err_path = os.path.join(tmp, "tab.jsonl"), os.path.join(tmp, "tab.err")
+    for p in (stats, err_path):
+        if os.path.exists(p):
+            os.remove(p)
+    err = open(err_path, "w")
+    proc = subprocess.Popen([sys.executable, MAIN, "--stats", stats], env=env, cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=err,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    order = scenes.ORDER[scenes.ORDER.index("tear"):] + scenes.ORDER[:scenes.ORDER.index("tear")]
+    arrived, out, wid, done = [], [], None, []  # (scene, time) of each stats row as it came
+
+    def rows_of(name):
+        return [t for sc, t in arrived if sc == name]
+    try:
+        for k, name in enumerate(order):
+            if k:
+                subprocess.run(["xdotool", "key", "--window", wid, "Tab"], env=env, timeout=30)
+            pressed, t_end = time.perf_counter(), time.perf_counter() + timeout
+            while len(rows_of(name)) < WARM_TO:
+                if proc.poll() is not None or time.perf_counter() > t_end:
+                    tail = open(err_path).read().strip().splitlines()
+                    return f"{name}: {len(rows_of(name))} of {WARM_TO} frames ({(tail or ['no message'])[-1]})"
+                time.sleep(0.05)
+                try:
+                    text = open(stats).read()
+                except OSError:
+                    text = ""
+                done = text[: text.rfind("\n") + 1].splitlines()
+                now = time.perf_counter()
+                arrived += [(json.loads(x)["scene"], now) for x in done[len(arrived):]]
+            ms = [json.loads(x)["sim_ms"] for x in done if json.loads(x)["scene"] == name][:WARM_TO]
+            warm = statistics.median(ms[WARM_FROM:])
+            first = next(i for i, m in enumerate(ms) if m <= FULL * warm)
+            out.append((name, rows_of(name)[first] - pressed if k else None))
+            if wid is None:
+                wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"], env=env,
+                                     capture_output=True, text=True, timeout=30).stdout.split()[0]
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        err.close()
+    return out[1:]
+
+
 def time_headless(scene, frames, env, tmp):
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, MAIN, "--headless", "--scene", scene, "--frames",
@@ -126,7 +179,8 @@ def main(argv=None):
     ap = Parser(prog="python -m bench.startup", description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="tear", help="scene (default tear, the app's first)")
     ap.add_argument("--frames", type=int, default=60, help="frames of the headless run (60)")
-    ap.add_argument("--only", choices=("app", "headless"), help="one of the two")
+    ap.add_argument("--only", choices=("app", "headless", "tab"),
+                    help="one of the first two, or Tab through the scenes in the window")
     ap.add_argument("--timeout", type=float, default=900, help="seconds an app start may take")
     ap.add_argument("--cse", action="store_true",
                     help="the first frame's cold compile with Taichi's CSE pass skipped and kept")
@@ -143,6 +197,22 @@ def main(argv=None):
     try:
         if a.cse:
             return time_cse(a.scene, env, tmp)
+        if a.only == "tab":
+            xvfb, display = start_xvfb(70)
+            if xvfb is None:
+                print(f"python -m bench.startup: {display}", file=sys.stderr)
+                return 2
+            cache = os.path.join(tmp, "cache-tab")
+            for run in ("cold", "warm"):
+                got = watch_tab(dict(env, DISPLAY=display, TI_OFFLINE_CACHE_FILE_PATH=cache), tmp,
+                                a.timeout)
+                if isinstance(got, str):
+                    print(f"tab {run}: {got}", flush=True)
+                    return 1
+                print(f"tab {run}: from each Tab to full speed: " + ", ".join(
+                    f"{name} {t:.1f} s" for name, t in got) + f"; slowest {max(t for _, t in got):.1f} s",
+                    flush=True)
+            return 0
         if a.only != "headless":
             xvfb, display = start_xvfb(70)
             if xvfb is None:

@@ -1,8 +1,10 @@
 """A cold start under Xvfb: the app's first frame compiles in a second process while the first
 window draws the cloth and stays live, then the second process's window takes over
-(ui/background.py); Escape in the first window ends the start at once, and the second process
+(ui/background.py), and SIGTERM to the first process then ends both as it ends a run (143, the
+recording saved); Escape in the first window ends the start at once, and the second process
 ends cleanly, keeping what it compiled in the cache."""
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -53,8 +55,8 @@ def test_a_cold_start_draws_while_a_second_process_compiles_then_hands_over(disp
     s = Started(display, tmp_path, "--scene", "hanging", "--stats", str(stats),
                 "--record-input", str(rec))
     s.until(lambda: len(lines(stats)) >= 30, "30 stats rows")
-    s.escape()
-    assert s.p.wait(timeout=60) == 0
+    s.p.send_signal(signal.SIGTERM)         # to the first process: passed on, ends both as Ctrl-C
+    assert s.p.wait(timeout=60) == 143, s.said
     s.reader.join(timeout=60)
     drawn = [k for k, line in enumerate(s.said) if "window: the first frame is drawn" in line]
     ready = s.index("ready: the hanging scene")
@@ -70,6 +72,7 @@ def test_a_cold_start_draws_while_a_second_process_compiles_then_hands_over(disp
     # the second process is the whole run: its stats rows from frame 1, its recording
     rows = lines(stats)
     assert [r["frame"] for r in rows[:3]] == [1, 2, 3]
+    assert "wrote " + str(rec) in "\n".join(s.said)
     head = open(rec).readline()
     assert '"frames": ' in head and int(head.split('"frames": ')[1].split("}")[0]) >= len(rows)
     # its first frame was timed (cold) for the next start, which loads the kernels in one process

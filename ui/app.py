@@ -267,7 +267,7 @@ class App:
                 cp.hand_over(self.view())
                 self.handed = True
             if cp.state in ("shown", "ended"):
-                self.window.running = False
+                self.window.running, self.handed_over = False, True
                 if cp.state == "shown":
                     cp.handed()
             cp.drawing()
@@ -501,7 +501,7 @@ class App:
                 if stepped and self.timing:
                     background.remember(self.args, t1 - t0, self.timing == "cold")
                     self.timing = False
-                if stepped and self.child:      # the second process: its window takes over
+                if self.child and (stepped or self.unstable):   # the second process takes over
                     view = self.child.ready()
                     if view is None:            # (the first window has gone: so has the user)
                         break
@@ -590,10 +590,10 @@ def run(scene, args, sets=(), copies=None):
     app = App(scene, first, sets, copies, compiler=cp)
     code = app.run()
     app.window.destroy()
-    if cp.state != "shown":                         # quit in the first window
+    if not getattr(app, "handed_over", False):      # quit in the first window
         cp.stop()
         return code
-    return cp.wait()
+    return cp.wait()                                # (also its code if it ended first)
 
 
 def precompile(scene, args):

@@ -64,7 +64,7 @@ class Compiler:
         self.child = subprocess.Popen(
             [sys.executable, MAIN, *argv, CHILD_FLAG], cwd=os.path.dirname(MAIN),
             stdin=subprocess.PIPE, pass_fds=(write,), env=dict(os.environ, **{CHANNEL: str(write)}),
-            text=True)
+            text=True, start_new_session=True)
         os.close(write)
         self.lines = os.fdopen(read)
         say(f"the app compiles in a second process (pid {self.child.pid}) while this window "
@@ -109,21 +109,15 @@ class Compiler:
                 pass
 
     def wait(self):
-        """The child's exit code once it ends. Ctrl-C on a terminal reaches both processes;
-        an interrupt the child did not get (SIGTERM, or SIGINT sent to this one) is passed on
-        once it has had a moment to end by itself."""
+        """The child's exit code once it ends. It runs in a session of its own (a terminal's
+        Ctrl-C reaches this process only), so an interrupt here is passed on once: SIGTERM as
+        SIGTERM, Ctrl-C as SIGINT."""
         while True:
             try:
                 return self.child.wait()
             except KeyboardInterrupt:
-                try:
-                    if terminated():
-                        raise subprocess.TimeoutExpired(self.child.args, 0)
-                    return self.child.wait(timeout=3.0)
-                except subprocess.TimeoutExpired:
-                    self.child.send_signal(signal.SIGTERM)
-                except KeyboardInterrupt:
-                    pass
+                if self.child.poll() is None:
+                    self.child.send_signal(signal.SIGTERM if terminated() else signal.SIGINT)
 
 
 class Child:
