@@ -37,6 +37,17 @@ MAIN = os.path.join(ROOT, "main.py")
 FULL, WARM_FROM, WARM_TO = 1.10, 20, 60
 
 
+def end(proc, err):
+    """Ctrl-C to an app start (SIGKILL after a minute), and its stderr file closed."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    err.close()
+
+
 def watch_app(scene, env, tmp, timeout):
     """(seconds to the first drawn frame, seconds to full speed, median sim_ms) of one app
     start, or a string saying why not."""
@@ -64,13 +75,7 @@ def watch_app(scene, env, tmp, timeout):
             if len(arrived) >= WARM_TO:
                 break
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        err.close()
+        end(proc, err)
     if len(arrived) < WARM_TO:
         tail = open(err_path).read().strip().splitlines()
         return f"the window wrote {len(arrived)} of {WARM_TO} frames ({(tail or ['no message'])[-1]})"
@@ -121,13 +126,7 @@ def watch_tab(env, tmp, timeout):
                 wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"], env=env,
                                      capture_output=True, text=True, timeout=30).stdout.split()[0]
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        err.close()
+        end(proc, err)
     return out[1:]
 
 

@@ -45,9 +45,17 @@ class Started:
     def index(self, text):
         return next((k for k, line in enumerate(self.said) if text in line), None)
 
-    def escape(self):
-        subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth", "key", "Escape"],
+    def key(self, key):
+        subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth", "key", key],
                        env=self.env, timeout=30, capture_output=True)
+
+    def escape(self):
+        self.key("Escape")
+
+    def tab_to(self, stats, scene):
+        """Tab, and wait for 3 frames of the scene it brings."""
+        self.key("Tab")
+        self.until(lambda: sum(r["scene"] == scene for r in lines(stats)) >= 3, f"3 {scene} rows")
 
 
 def test_a_cold_start_draws_while_a_second_process_compiles_then_hands_over(display, tmp_path):
@@ -55,6 +63,7 @@ def test_a_cold_start_draws_while_a_second_process_compiles_then_hands_over(disp
     s = Started(display, tmp_path, "--scene", "hanging", "--stats", str(stats),
                 "--record-input", str(rec))
     s.until(lambda: len(lines(stats)) >= 30, "30 stats rows")
+    s.tab_to(stats, "drape")
     s.p.send_signal(signal.SIGTERM)         # to the first process: passed on, ends both as Ctrl-C
     assert s.p.wait(timeout=60) == 143, s.said
     s.reader.join(timeout=60)
@@ -75,14 +84,19 @@ def test_a_cold_start_draws_while_a_second_process_compiles_then_hands_over(disp
     assert "wrote " + str(rec) in "\n".join(s.said)
     head = open(rec).readline()
     assert '"frames": ' in head and int(head.split('"frames": ')[1].split("}")[0]) >= len(rows)
-    # its first frame was timed (cold) for the next start, which loads the kernels in one process
+    # its first frame was timed (cold) for the next start, which runs in one process and finds
+    # every kernel it needs in the cache, the scene Tab brings too: the second process
+    # allocated its fields in a one-process start's order (no new kernel filed)
     assert '"cold": true' in open(s.cache / "tearcloth-compile-times.json").read()
+    filed = set(s.cache.glob("*.tic"))
     stats2 = tmp_path / "s2.jsonl"
     again = Started(display, tmp_path, "--scene", "hanging", "--stats", str(stats2))
     again.until(lambda: len(lines(stats2)) >= 3, "3 stats rows")
+    again.tab_to(stats2, "drape")
     again.escape()
     assert again.p.wait(timeout=60) == 0
     assert again.index("second process") is None, again.said
+    assert set(s.cache.glob("*.tic")) == filed, "the one-process start compiled kernels anew"
 
 
 def test_escape_while_the_second_process_compiles_ends_the_start_and_keeps_the_cache(

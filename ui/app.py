@@ -81,8 +81,11 @@ class App:
     def show(self, view):
         """The second process's window, opened once its first frame is done, with the view the
         first window had."""
-        self.window = open_window(self.cloth.scene.name, self.args, False)
-        self.fit_frame()
+        a = self.args
+        self.window = open_window(self.cloth.scene.name, a, False)
+        # (the frame's fields stay: a start in one process allocates them before its first
+        # frame too, so a scene Tab brings later has the same fields' ids, and cache keys)
+        self.renderer = render.GGUIRenderer(self.frame, a.width, a.height, window=self.window)
         if view:
             self.orbit = cam_mod.Orbit.from_dict(view.pop("orbit"))
             for k, v in view.items():
