@@ -48,6 +48,7 @@ class App:
         self.args, self.hidden = args, hidden
         self.compiler = compiler        # a first window: the app compiling in a second process
         self.child = child              # that second process: hands over once its first frame is done
+        self.handed = self.handed_over = False      # (the first window: the view sent; it took over)
         # the first frame's block is timed for the next start (a second process or not)
         self.timing = not (hidden or compiler) and getattr(args, "argv", None) is not None
         # the second process opens its window once its first frame is done (show): GGUI in
@@ -266,7 +267,7 @@ class App:
         stepping. No input event: the motion does not depend on it."""
         cp = self.compiler
         if cp is not None:
-            if cp.state == "ready" and not getattr(self, "handed", False):
+            if cp.state == "ready" and not self.handed:
                 cp.hand_over(self.view())
                 self.handed = True
             if cp.state in ("shown", "ended"):
@@ -593,7 +594,7 @@ def run(scene, args, sets=(), copies=None):
     app = App(scene, first, sets, copies, compiler=cp)
     code = app.run()
     app.window.destroy()
-    if not getattr(app, "handed_over", False):      # quit in the first window
+    if not app.handed_over:                         # quit in the first window
         cp.stop()
         return code
     return cp.wait()                                # (also its code if it ended first)
