@@ -224,10 +224,14 @@ class Lanes:
     @property
     def skip_taichi_cse(self):
         """The lanes' kernels compile without Taichi's CSE pass (runtime.skips_taichi_cse)
-        where no self-collision pass is in them: tear's frame about 4 % slower, rip's and
-        drape's within the noise; fold's 14 % slower, so self-colliding lanes keep the pass
+        where the pass costs most and the frames least: a frame with tearing or Provot's limit
+        and no self-collision pass. A cold first frame, skipped against kept: the tear scene's
+        rip 25.7 against 107.5 s, bench.warp's tearable cloth 20.1 against 61.0 s, Provot's
+        14.7 against 37.2 s, at 2 to 4 % of a frame; without either, 6.9 against 12.3 s
+        (bench.warp's untearable cloth) at 5 % of a frame; fold's frames 14 % slower
         (docs/performance.md, start-up)."""
-        return not self.self_colliding
+        f = self.features
+        return not self.self_colliding and (f.tearing or f.strain_limit)
 
     def ready(self):
         """After the fields exist: lane masks, the spring table, and the masks and extras of
