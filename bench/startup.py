@@ -103,9 +103,10 @@ def watch_tab(env, tmp, timeout):
         return [t for sc, t in arrived if sc == name]
     try:
         for k, name in enumerate(order):
+            pressed = time.perf_counter()
             if k:
                 subprocess.run(["xdotool", "key", "--window", wid, "Tab"], env=env, timeout=30)
-            pressed, t_end = time.perf_counter(), time.perf_counter() + timeout
+            t_end = time.perf_counter() + timeout
             while len(rows_of(name)) < WARM_TO:
                 if proc.poll() is not None or time.perf_counter() > t_end:
                     tail = open(err_path).read().strip().splitlines()

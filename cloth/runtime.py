@@ -200,7 +200,8 @@ class Compiling:
 
     @staticmethod
     def last(key):
-        """{"seconds", "kernels"} of the set filed under key last time, or None."""
+        """{"seconds", "kernels", ...} of the set filed under key last time, or None (the app's
+        first frame adds "cold": ui/background.py)."""
         return _estimates().get(key)
 
     @staticmethod

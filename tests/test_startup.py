@@ -59,7 +59,10 @@ def test_precompile_files_what_a_start_looks_for(tmp_path):
     assert any(ln.startswith("tearcloth: precompile 2/2: the hanging scene for --headless") for ln in said)
     assert said[-1].startswith("tearcloth: precompiled 2 of 2 in ") and str(cache) in said[-1]
     estimates = json.load(open(cache / "tearcloth-compile-times.json"))
-    assert sorted(k.split("|")[5] for k in estimates) == ["False", "True"]   # the app, headless
+    cloths = [k for k in estimates if not k.startswith("the app: ")]
+    assert sorted(k.split("|")[5] for k in cloths) == ["False", "True"]   # the app, headless
+    # and the app's start as compiled, so that the next one runs in one process (ui/background.py)
+    assert [v.get("cold") for k, v in estimates.items() if k.startswith("the app: ")] == [True]
     filed = cached_kernels(cache)
     assert filed
     # a headless start and the app's (its hidden window) find every kernel in the cache: they

@@ -90,7 +90,7 @@ class App:
         if view:
             self.orbit = cam_mod.Orbit.from_dict(view.pop("orbit"))
             for k, v in view.items():
-                if k in self.VIEW:
+                if k in self.VIEW and not (k == "paused" and self.unstable):   # (a blow-up pauses)
                     setattr(self, k, v)
 
     def make_plots(self):
@@ -274,6 +274,7 @@ class App:
                 self.window.running, self.handed_over = False, True
                 if cp.state == "shown":
                     cp.handed()
+                return True
             cp.drawing()
             from cloth.runtime import Compiling
             c = self.cloth
@@ -505,13 +506,15 @@ class App:
                 if stepped and self.timing:
                     background.remember(self.args, t1 - t0, self.timing == "cold")
                     self.timing = False
-                if self.child and (stepped or self.unstable):   # the second process takes over
+                taking_over = self.child and (stepped or self.unstable)
+                if taking_over:                 # the second process: its window takes over
+                    self.frame.update(self.strain)      # (the drawing kernels compiled first)
+                    self.frame.ggui_buffers()
                     view = self.child.ready()
                     if view is None:            # (the first window has gone: so has the user)
                         break
                     self.show(view)
-                    self.child.shown()
-                    self.child, w = None, self.window
+                    w, t1 = self.window, time.perf_counter()
                 if not self.yarns_fit():    # drawn as yarns (key y): room for the tubes
                     self.fit_frame()
                 self.frame.update(self.strain)
@@ -529,6 +532,9 @@ class App:
                     w.get_image_buffer_as_numpy()
                 else:
                     w.show()
+                if taking_over:                 # (drawn: the first window may close)
+                    self.child.shown()
+                    self.child = None
                 if not self.drawn:
                     self.drawn = True
                     from cloth.runtime import say
@@ -591,12 +597,18 @@ def run(scene, args, sets=(), copies=None):
     cp = background.Compiler(argv)
     first = copy.copy(args)
     first.stats = first.record_input = None         # (the second process writes them)
-    app = App(scene, first, sets, copies, compiler=cp)
-    code = app.run()
-    app.window.destroy()
+    try:
+        app = App(scene, first, sets, copies, compiler=cp)
+        code = app.run()
+        app.window.destroy()
+    except BaseException:                           # (the first window failed: so does the start)
+        cp.stop()
+        raise
     if not app.handed_over:                         # quit in the first window
         cp.stop()
         return code
+    if code == 130:                                 # (interrupted on the hand-over's frame)
+        cp.interrupt()
     return cp.wait()                                # (also its code if it ended first)
 
 
@@ -604,4 +616,6 @@ def precompile(scene, args):
     """What `python main.py --scene NAME` compiles, in a hidden window: the cloth drawn, then
     two frames (main.py --precompile runs this in a fresh process a scene, as the app starts,
     so that the kernels go into Taichi's cache under the keys a start looks for)."""
-    return App(scene, args, hidden=True).run(frames=3)
+    code = App(scene, args, hidden=True).run(frames=3)
+    background.remember(args, 0.0, True)    # (the next start finds what it needs compiled)
+    return code

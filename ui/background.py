@@ -15,7 +15,6 @@ Nothing steps in the first window and the child is the whole run (its --stats, i
 --record-input), so the motion and the recordings are a plain start's."""
 import json
 import os
-import select
 import signal
 import subprocess
 import sys
@@ -40,6 +39,8 @@ def app_key(args):
 
 
 def wanted(args):
+    if os.name != "posix":              # (pass_fds, sessions)
+        return False
     switch = os.environ.get(SWITCH, "auto")
     if switch in ("0", "1"):
         return switch == "1"
@@ -62,7 +63,7 @@ class Compiler:
         self.t0, self.state = time.perf_counter(), "compiling"
         self.frames, self.gap, self.drawn_at = 0, 0.0, None
         self.child = subprocess.Popen(
-            [sys.executable, MAIN, *argv, CHILD_FLAG], cwd=os.path.dirname(MAIN),
+            [sys.executable, MAIN, *argv, CHILD_FLAG],          # (in the user's folder)
             stdin=subprocess.PIPE, pass_fds=(write,), env=dict(os.environ, **{CHANNEL: str(write)}),
             text=True, start_new_session=True)
         os.close(write)
@@ -114,10 +115,15 @@ class Compiler:
         SIGTERM, Ctrl-C as SIGINT."""
         while True:
             try:
-                return self.child.wait()
+                code = self.child.wait()
+                return 128 - code if code < 0 else code     # (killed by signal N: 128 + N)
             except KeyboardInterrupt:
-                if self.child.poll() is None:
-                    self.child.send_signal(signal.SIGTERM if terminated() else signal.SIGINT)
+                self.interrupt()
+
+    def interrupt(self):
+        """Passes an interrupt of this process on to the child (SIGTERM as SIGTERM, Ctrl-C as SIGINT)."""
+        if self.child.poll() is None:
+            self.child.send_signal(signal.SIGTERM if terminated() else signal.SIGINT)
 
 
 class Child:
@@ -131,14 +137,13 @@ class Child:
         fd = os.environ.pop(CHANNEL, None)
         return Child(fd) if fd else None
 
-    def ready(self, timeout=30.0):
-        """Says the first frame is done; the view the first window has (None if it has gone)."""
+    def ready(self):
+        """Says the first frame is done; the view the first window has (None if it has gone:
+        its end closes the pipe)."""
         try:
             self.out.write("ready\n")
             self.out.flush()
         except OSError:
-            return None
-        if not select.select([sys.stdin], [], [], timeout)[0]:
             return None
         line = sys.stdin.readline()
         return json.loads(line) if line.strip() else None
