@@ -7,8 +7,9 @@ and warm (the same command again, on that cache):
 
 --cse times the scene's first frame (as the window builds it; the cloth's own set-up kernels
 not counted) on an empty cache with the lanes' kernels compiled without Taichi's whole-kernel
-CSE pass (TEARCLOTH_TAICHI_CSE=0; as shipped where the lanes have no self-collision pass,
-runtime.skips_taichi_cse) and with it (=1), and the median of the next 40 frames of each.
+CSE pass (TEARCLOTH_TAICHI_CSE=0; as shipped where the frame has tearing or Provot's limit and
+no self-collision pass, Lanes.skip_taichi_cse) and with it (=1), and the median of the next 40
+frames of each.
 
 "Moving at full speed" is the first frame whose `sim_ms` is within 10 % of the median of the
 window's frames 20 to 60 (its warm speed). `--only tab` presses Tab in the window once each
@@ -37,97 +38,102 @@ MAIN = os.path.join(ROOT, "main.py")
 FULL, WARM_FROM, WARM_TO = 1.10, 20, 60
 
 
-def end(proc, err):
-    """Ctrl-C to an app start (SIGKILL after a minute), and its stderr file closed."""
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=60)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-    err.close()
+class AppStart:
+    """`python main.py ARGS --stats FILE` under the given environment, its stderr in a file;
+    ended with Ctrl-C (SIGKILL after a minute) by end()."""
+
+    def __init__(self, env, tmp, name, *args):
+        self.stats, self.err_path = os.path.join(tmp, f"{name}.jsonl"), os.path.join(tmp, f"{name}.err")
+        for p in (self.stats, self.err_path):
+            if os.path.exists(p):
+                os.remove(p)
+        self.err = open(self.err_path, "w")
+        self.t0 = time.perf_counter()
+        self.proc = subprocess.Popen([sys.executable, MAIN, *args, "--stats", self.stats],
+                                     env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=self.err,
+                                     preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+    def rows(self):
+        """The stats rows written so far (a row still being written is left for the next call)."""
+        try:
+            text = open(self.stats).read()
+        except OSError:
+            return []
+        return [json.loads(x) for x in text[: text.rfind("\n") + 1].splitlines()]
+
+    def said(self, text):
+        return text in open(self.err_path).read()
+
+    def why(self, got):
+        tail = open(self.err_path).read().strip().splitlines()
+        return f"{got} of {WARM_TO} frames ({(tail or ['no message'])[-1]})"
+
+    def end(self):
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.err.close()
+
+
+def full_speed(ms):
+    """(index of the first frame at full speed, the warm median) of WARM_TO frames' sim_ms."""
+    warm = statistics.median(ms[WARM_FROM:WARM_TO])
+    return next(k for k, m in enumerate(ms) if m <= FULL * warm), warm
 
 
 def watch_app(scene, env, tmp, timeout):
     """(seconds to the first drawn frame, seconds to full speed, median sim_ms) of one app
     start, or a string saying why not."""
-    stats, err_path = os.path.join(tmp, "app.jsonl"), os.path.join(tmp, "app.err")
-    for p in (stats, err_path):
-        if os.path.exists(p):
-            os.remove(p)
-    err = open(err_path, "w")
-    t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, MAIN, "--scene", scene, "--stats", stats],
-                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    app = AppStart(env, tmp, "app", "--scene", scene)
     drawn, arrived = None, []           # arrival time of each stats row
     try:
-        while time.perf_counter() - t0 < timeout and proc.poll() is None:
+        while time.perf_counter() - app.t0 < timeout and app.proc.poll() is None:
             time.sleep(0.05)
-            now = time.perf_counter() - t0
-            if drawn is None and "the first frame is drawn" in open(err_path).read():
+            now = time.perf_counter() - app.t0
+            if drawn is None and app.said("the first frame is drawn"):
                 drawn = now
-            try:
-                n = open(stats).read().count("\n")
-            except OSError:
-                n = 0
-            arrived += [now] * (n - len(arrived))
+            rows = app.rows()
+            arrived += [now] * (len(rows) - len(arrived))
             if len(arrived) >= WARM_TO:
                 break
     finally:
-        end(proc, err)
+        app.end()
     if len(arrived) < WARM_TO:
-        tail = open(err_path).read().strip().splitlines()
-        return f"the window wrote {len(arrived)} of {WARM_TO} frames ({(tail or ['no message'])[-1]})"
-    ms = [json.loads(x)["sim_ms"] for x in open(stats).read().splitlines()[:WARM_TO]]
-    warm = statistics.median(ms[WARM_FROM:])
-    first = next(k for k, m in enumerate(ms) if m <= FULL * warm)
+        return "the window wrote " + app.why(len(arrived))
+    first, warm = full_speed([r["sim_ms"] for r in rows[:WARM_TO]])
     return drawn, arrived[first], warm
 
 
 def watch_tab(env, tmp, timeout):
     """[(scene, seconds from its Tab to full speed)] in Tab's order from the app's first scene,
     or a string saying why not."""
-    stats, err_path = os.path.join(tmp, "tab.jsonl"), os.path.join(tmp, "tab.err")
-    for p in (stats, err_path):
-        if os.path.exists(p):
-            os.remove(p)
-    err = open(err_path, "w")
-    proc = subprocess.Popen([sys.executable, MAIN, "--stats", stats], env=env, cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=err,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    app = AppStart(env, tmp, "tab")
     order = scenes.ORDER[scenes.ORDER.index("tear"):] + scenes.ORDER[:scenes.ORDER.index("tear")]
-    arrived, out, wid, done = [], [], None, []  # (scene, time) of each stats row as it came
-
-    def rows_of(name):
-        return [t for sc, t in arrived if sc == name]
+    arrived, out, wid = [], [], None        # (row, time) of each stats row as it came
     try:
         for k, name in enumerate(order):
             pressed = time.perf_counter()
             if k:
                 subprocess.run(["xdotool", "key", "--window", wid, "Tab"], env=env, timeout=30)
             t_end = time.perf_counter() + timeout
-            while len(rows_of(name)) < WARM_TO:
-                if proc.poll() is not None or time.perf_counter() > t_end:
-                    tail = open(err_path).read().strip().splitlines()
-                    return f"{name}: {len(rows_of(name))} of {WARM_TO} frames ({(tail or ['no message'])[-1]})"
+            mine = []
+            while len(mine) < WARM_TO:
+                if app.proc.poll() is not None or time.perf_counter() > t_end:
+                    return f"{name}: " + app.why(len(mine))
                 time.sleep(0.05)
-                try:
-                    text = open(stats).read()
-                except OSError:
-                    text = ""
-                done = text[: text.rfind("\n") + 1].splitlines()
-                now = time.perf_counter()
-                arrived += [(json.loads(x)["scene"], now) for x in done[len(arrived):]]
-            ms = [json.loads(x)["sim_ms"] for x in done if json.loads(x)["scene"] == name][:WARM_TO]
-            warm = statistics.median(ms[WARM_FROM:])
-            first = next(i for i, m in enumerate(ms) if m <= FULL * warm)
-            out.append((name, rows_of(name)[first] - pressed if k else None))
+                rows, now = app.rows(), time.perf_counter()
+                arrived += [(r, now) for r in rows[len(arrived):]]
+                mine = [(r, t) for r, t in arrived if r["scene"] == name]
+            first, _ = full_speed([r["sim_ms"] for r, _ in mine])
+            out.append((name, mine[first][1] - pressed))
             if wid is None:
                 wid = subprocess.run(["xdotool", "search", "--sync", "--name", "Tearcloth"], env=env,
                                      capture_output=True, text=True, timeout=30).stdout.split()[0]
     finally:
-        end(proc, err)
+        app.end()
     return out[1:]
 
 
@@ -197,39 +203,33 @@ def main(argv=None):
     try:
         if a.cse:
             return time_cse(a.scene, env, tmp)
-        if a.only == "tab":
-            xvfb, display = start_xvfb(70)
-            if xvfb is None:
-                print(f"python -m bench.startup: {display}", file=sys.stderr)
-                return 2
-            cache = os.path.join(tmp, "cache-tab")
-            for run in ("cold", "warm"):
-                got = watch_tab(dict(env, DISPLAY=display, TI_OFFLINE_CACHE_FILE_PATH=cache), tmp,
-                                a.timeout)
-                if isinstance(got, str):
-                    print(f"tab {run}: {got}", flush=True)
-                    return 1
-                print(f"tab {run}: from each Tab to full speed: " + ", ".join(
-                    f"{name} {t:.1f} s" for name, t in got) + f"; slowest {max(t for _, t in got):.1f} s",
-                    flush=True)
-            return 0
         if a.only != "headless":
             xvfb, display = start_xvfb(70)
             if xvfb is None:
                 print(f"python -m bench.startup: {display}", file=sys.stderr)
                 return 2
+        for run in ("cold", "warm") if a.only == "tab" else ():
+            cache = os.path.join(tmp, "cache-tab")
+            got = watch_tab(dict(env, DISPLAY=display, TI_OFFLINE_CACHE_FILE_PATH=cache), tmp,
+                            a.timeout)
+            if isinstance(got, str):
+                print(f"tab {run}: {got}", flush=True)
+                return 1
+            print(f"tab {run}: from each Tab to full speed: " + ", ".join(
+                f"{name} {t:.1f} s" for name, t in got) + f"; slowest {max(t for _, t in got):.1f} s",
+                flush=True)
+        for run in ("cold", "warm") if a.only in (None, "app") else ():
             cache = os.path.join(tmp, "cache-app")
-            for run in ("cold", "warm"):
-                got = watch_app(a.scene, dict(env, DISPLAY=display, TI_OFFLINE_CACHE_FILE_PATH=cache),
-                                tmp, a.timeout)
-                if isinstance(got, str):
-                    print(f"app {a.scene} {run}: {got}", flush=True)
-                    failed += 1
-                    break
-                drawn = f"{got[0]:.1f} s" if got[0] is not None else "never"
-                print(f"app {a.scene} {run}: cloth drawn {drawn}, moving at full speed {got[1]:.1f} s "
-                      f"(sim {got[2]:.1f} ms a frame)", flush=True)
-        if a.only != "app":
+            got = watch_app(a.scene, dict(env, DISPLAY=display, TI_OFFLINE_CACHE_FILE_PATH=cache),
+                            tmp, a.timeout)
+            if isinstance(got, str):
+                print(f"app {a.scene} {run}: {got}", flush=True)
+                failed += 1
+                break
+            drawn = f"{got[0]:.1f} s" if got[0] is not None else "never"
+            print(f"app {a.scene} {run}: cloth drawn {drawn}, moving at full speed {got[1]:.1f} s "
+                  f"(sim {got[2]:.1f} ms a frame)", flush=True)
+        if a.only in (None, "headless"):
             cache = os.path.join(tmp, "cache-headless")
             for run in ("cold", "warm"):
                 got = time_headless(a.scene, a.frames, dict(env, TI_OFFLINE_CACHE_FILE_PATH=cache), tmp)
