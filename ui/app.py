@@ -13,6 +13,7 @@ import lessons
 import scenes
 from cloth.session import Session
 from cloth import solvers, tearing
+from cloth.runtime import Compiling, say
 from cloth.scene import Scene, unit_of
 from cloth.sim import Unstable
 
@@ -48,9 +49,7 @@ class App:
         self.args, self.hidden = args, hidden
         self.compiler = compiler        # a first window: the app compiling in a second process
         self.child = child              # that second process: hands over once its first frame is done
-        self.handed = self.handed_over = False      # (the first window: the view sent; it took over)
-        # the first frame's block is timed for the next start (a second process or not)
-        self.timing = not (hidden or compiler) and getattr(args, "argv", None) is not None
+        self.handed_over = False        # (a first window: the second process took over)
         # the second process opens its window once its first frame is done (show): GGUI in
         # 1.7.4 cannot show a hidden window later, and closing one of two crashes the other
         self.window = None if child else open_window(scene.name, args, hidden)
@@ -69,9 +68,13 @@ class App:
         self.drawn = False              # a frame shown yet (the start-up bench reads the line)
         self.plots = args.plots and self.make_plots()
         self.view_for(self.session.cloth)
-        if self.timing:                 # (before the first frame files its own estimate)
-            from cloth.runtime import Compiling
+        # the first frame's block, timed for the next start (a second process or not): "cold"
+        # where nothing was filed for it yet (read before the first frame files its own)
+        self.timing = None
+        if not (hidden or compiler) and getattr(args, "argv", None) is not None:
             self.timing = "warm" if Compiling.last(self.cloth.compile_key()) else "cold"
+        if compiler:
+            compiler.compiles(self.cloth.describe(), Compiling.hint(self.cloth.compile_key()))
 
     VIEW = ("paused", "strain", "wire", "panel")
 
@@ -82,11 +85,10 @@ class App:
     def show(self, view):
         """The second process's window, opened once its first frame is done, with the view the
         first window had."""
-        a = self.args
-        self.window = open_window(self.cloth.scene.name, a, False)
+        self.window = open_window(self.cloth.scene.name, self.args, False)
         # (the frame's fields stay: a start in one process allocates them before its first
         # frame too, so a scene Tab brings later has the same fields' ids, and cache keys)
-        self.renderer = render.GGUIRenderer(self.frame, a.width, a.height, window=self.window)
+        self.renderer = self.renderer_for(self.window)
         if view:
             self.orbit = cam_mod.Orbit.from_dict(view.pop("orbit"))
             for k, v in view.items():
@@ -142,8 +144,10 @@ class App:
         cloth frays or is drawn as yarns (key y: made when it is first pressed)."""
         cp = self.copies
         self.frame = CompareFrame(cp) if cp else render.Frame(self.cloth)
-        self.renderer = self.window and render.GGUIRenderer(
-            self.frame, self.args.width, self.args.height, window=self.window)
+        self.renderer = self.window and self.renderer_for(self.window)
+
+    def renderer_for(self, window):
+        return render.GGUIRenderer(self.frame, self.args.width, self.args.height, window=window)
 
     def yarns_fit(self):
         cloths = self.copies.cloths if self.copies else [self.cloth]
@@ -267,18 +271,15 @@ class App:
         stepping. No input event: the motion does not depend on it."""
         cp = self.compiler
         if cp is not None:
-            if cp.state == "ready" and not self.handed:
+            if cp.state == "ready":
                 cp.hand_over(self.view())
-                self.handed = True
             if cp.state in ("shown", "ended"):
                 self.window.running, self.handed_over = False, True
                 if cp.state == "shown":
                     cp.handed()
                 return True
             cp.drawing()
-            from cloth.runtime import Compiling
-            c = self.cloth
-            self.compile_note = cp.note(c.describe(), Compiling.hint(c.compile_key()))
+            self.compile_note = cp.note()
             time.sleep(background.DRAW_S)
             return True
         cloths = self.copies.cloths if self.copies else [s.cloth]
@@ -288,7 +289,6 @@ class App:
             return False
         if self.compile_note:           # drawn once: compile now (the next frame's step)
             return False
-        from cloth.runtime import Compiling
         c = waiting[0]
         self.compile_note = (f"compiling {c.describe()}: {Compiling.hint(c.compile_key())}; "
                              f"the window waits until it is done")
@@ -505,7 +505,7 @@ class App:
                 t1 = time.perf_counter()
                 if stepped and self.timing:
                     background.remember(self.args, t1 - t0, self.timing == "cold")
-                    self.timing = False
+                    self.timing = None
                 taking_over = self.child and (stepped or self.unstable)
                 if taking_over:                 # the second process: its window takes over
                     self.frame.update(self.strain)      # (the drawing kernels compiled first)
@@ -537,7 +537,6 @@ class App:
                     self.child = None
                 if not self.drawn:
                     self.drawn = True
-                    from cloth.runtime import say
                     say("window: the first frame is drawn")
                 t2 = time.perf_counter()
                 self.sim_ms, self.render_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1 - t_rows)

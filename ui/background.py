@@ -62,6 +62,7 @@ class Compiler:
         read, write = os.pipe()
         self.t0, self.state = time.perf_counter(), "compiling"
         self.frames, self.gap, self.drawn_at = 0, 0.0, None
+        self.what, self.hint, self.sent = "the app", "", False
         self.child = subprocess.Popen(
             [sys.executable, MAIN, *argv, CHILD_FLAG],          # (in the user's folder)
             stdin=subprocess.PIPE, pass_fds=(write,), env=dict(os.environ, **{CHANNEL: str(write)}),
@@ -89,12 +90,20 @@ class Compiler:
         say(f"window: handed over to the second process after {time.perf_counter() - self.t0:.1f} s, "
             f"{self.frames} frames drawn meanwhile (at most {self.gap:.2f} s apart)")
 
-    def note(self, what, hint):
-        return (f"compiling {what} ({hint}): {time.perf_counter() - self.t0:.0f} s so far, in a "
-                f"second process; this window stays live (Esc quits) and hands over when it is done")
+    def compiles(self, what, hint):
+        """What the child compiles and how long it took last time, in words (for note())."""
+        self.what, self.hint = what, hint
+
+    def note(self):
+        return (f"compiling {self.what} ({self.hint}): {time.perf_counter() - self.t0:.0f} s so "
+                f"far, in a second process; this window stays live (Esc quits) and hands over "
+                f"when it is done")
 
     def hand_over(self, view):
-        """The view for the child's window (once it is ready)."""
+        """The view for the child's window, once (when it is ready)."""
+        if self.sent:
+            return
+        self.sent = True
         try:
             self.child.stdin.write(json.dumps(view) + "\n")
             self.child.stdin.flush()
