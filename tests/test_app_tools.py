@@ -95,9 +95,17 @@ def test_tab_switches_scene_and_ctrl_drag_cuts_and_both_replay(display, tmp_path
         for k in range(1, 21):
             app.xd("mousemove", "--window", app.wid, str(x0 + (x1 - x0) * k // 20), str(y0))
             time.sleep(0.06)
+        # held at the end of the stroke: a busy machine's frame sees the button up before the
+        # cursor's last moves, and the cut's end went uncut (5 springs under another test's
+        # cold compile); then the stats rows given time to catch up
+        time.sleep(0.5)
         app.xd("mouseup", "1")
         app.xd("keyup", "ctrl")
         time.sleep(0.8)
+        for _ in range(20):
+            if app.rows()[-1]["torn"] >= 10:
+                break
+            time.sleep(0.25)
         cut = app.rows()[-1]
         app.key("Tab")
         n = len(app.rows())
