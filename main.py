@@ -1,14 +1,7 @@
 """Tearcloth: a real-time, tearable cloth simulator on Taichi.
 
-    python main.py                                  the app (GGUI window), scene "tear"
-    python main.py --list-scenes
-    python main.py --list-params [--scene NAME]
-    python main.py --headless --scene NAME --frames N --out FILE.mp4|.gif
-    python main.py --bench --scene NAME [--frames N] [--json FILE]
-    python main.py --plot STATS.jsonl [STATS2.jsonl ...] --out FIG.png|.svg
-    python main.py --list-lessons;  python main.py [--headless ...] --lesson NAME
-    python main.py [--headless ...] --compare KEY=VALUE[;KEY=VALUE] --compare ...
-    python main.py --precompile [--scene NAME]      compile every scene (or one) ahead, into the cache
+    python main.py                      the app (GGUI window), scene "tear"
+    python main.py --help               every mode's usage line (MODES, below) and its options
 
 Exit codes: 0 done, 1 simulation unstable, 2 bad command line or parameter, 130 interrupted
 (Ctrl-C), 143 terminated (SIGTERM; ended as Ctrl-C ends it: files closed, the cache kept).
@@ -30,67 +23,150 @@ def fail(message):
     sys.exit(EXIT_USAGE)
 
 
+class Mode:
+    """A mode of main.py: the flags that pick it (all given), how the help and the errors name
+    it, the options it takes beyond COMMON, and the ones it must have or must not."""
+
+    def __init__(self, name, label, usage, picked_by, takes=(), needs=(), refuses=()):
+        self.name, self.label, self.usage, self.picked_by = name, label, usage, set(picked_by)
+        self.takes, self.needs, self.refuses = set(takes), dict(needs), dict(refuses)
+
+
+# The contract's "options for every mode" (../shared/DESIGN.md, section 1) and the modes,
+# declared once: the help, the mode a command line picks and the check that every option given
+# goes with it read this table. The first mode whose flags are all given is picked.
+COMMON = {"scene", "set", "stats", "arch", "fps", "width", "height", "seed"}
+MODES = (
+    Mode("plot", "--plot", "--plot STATS.jsonl [STATS2.jsonl ...] --out FIG.png|.svg", ["plot"],
+         takes=["out"], needs={"out": "--plot needs --out FIG.png or FIG.svg"}),
+    Mode("list_lessons", "--list-lessons", "--list-lessons", ["list_lessons"]),
+    Mode("list_scenes", "--list-scenes", "--list-scenes", ["list_scenes"]),
+    Mode("list_params", "--list-params", "--list-params [--scene NAME]", ["list_params"],
+         takes=["lesson"]),
+    Mode("precompile", "--precompile", "--precompile [--scene NAME]", ["precompile"]),
+    Mode("bench_scaling", "--bench --scaling", "--bench --scaling [--json FILE]",
+         ["bench", "scaling"], takes=["json"],
+         refuses={"scene": "--bench --scaling runs its own cloths: leave out --scene"}),
+    Mode("bench_scene", "--bench --scene NAME", "--bench --scene NAME [--frames N] [--json FILE] "
+         "[--profile] [--as-app] [--compare-example]", ["bench", "scene"],
+         takes=["frames", "json", "profile", "compare_example", "as_app"]),
+    Mode("bench", "--bench (the study, no --scene)", "--bench [--quick] [--json FILE]", ["bench"],
+         takes=["quick", "json"]),
+    Mode("headless", "--headless", "--headless --scene NAME --frames N --out FILE.mp4|.gif",
+         ["headless"], takes=["frames", "out", "export", "renderer", "replay", "lesson", "compare",
+                              "plots"],
+         needs={"out": "--headless needs --out FILE (.mp4 or .gif)"}),
+    Mode("precompile_app", "--precompile-app", "", ["precompile_app"]),   # --precompile's child
+    Mode("app", "the app", "[--scene NAME] [--lesson NAME] [--compare KEY=VALUE ...] [--plots] "
+         "[--record-input FILE]", [], takes=["record_input", "lesson", "compare", "plots",
+                                             "app_child"]),
+)
+MODE_FLAGS = {k for m in MODES for k in m.picked_by} - COMMON
+# Options a mode takes that do not go together (one rule for the app and --headless)
+APART = ({"compare", "lesson"}, {"replay", "record_input", "export"},
+         "--compare and --lesson run in the app or with --headless --out FILE; they do not combine "
+         "with --bench, --replay, --record-input or --export")
+DEFAULTS = dict(scene="tear", set=[], arch="auto", renderer="auto", seed=0, compare=[])
+
+
+def flag(dest):
+    return "--" + dest.replace("_", "-")
+
+
 def parse(argv):
-    p = Parser(description="Tearcloth: tearable cloth simulation on Taichi")
-    p.add_argument("--scene", default="tear", help="scene name (see --list-scenes)")
-    p.add_argument("--list-scenes", action="store_true", help="one line a scene")
-    p.add_argument("--list-params", action="store_true",
-                   help="every --set key: unit, range, the scene's value (--scene NAME) and meaning")
-    p.add_argument("--headless", action="store_true", help="record to --out without a window")
-    p.add_argument("--frames", type=int, help="frames to record or time")
-    p.add_argument("--out", help="video file (.mp4 or .gif) for --headless")
-    p.add_argument("--bench", action="store_true", help="time the simulation (see docs/performance.md)")
-    p.add_argument("--quick", action="store_true", help="with --bench: the short study")
-    p.add_argument("--profile", action="store_true",
-                   help="with --bench --scene: also print Taichi's kernel profile of the timed frames")
-    p.add_argument("--scaling", action="store_true",
-                   help="with --bench: cost against cloth size, memory, and what each feature costs")
-    p.add_argument("--json", help="with --bench: write the results as JSON")
-    p.add_argument("--compare-example", action="store_true",
-                   help="with --bench --scene drape: also time Taichi's own cloth example")
-    p.add_argument("--as-app", action="store_true",
-                   help="with --bench --scene: also time the cloth as the window compiles it "
-                        "(wind and tearing in, for their sliders)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scene parameter (repeatable)")
-    p.add_argument("--stats", help="write one row a frame to this file: JSON lines, or CSV for a .csv name")
-    p.add_argument("--export", metavar="DIR",
-                   help="with --headless: the cloth mesh each frame as PLY files and one animated USD")
-    p.add_argument("--arch", default="auto", help="cpu, gpu, cuda or vulkan (default: best)")
-    p.add_argument("--renderer", default="auto", help="ggui, software or auto")
-    p.add_argument("--fps", type=int, help="video frames a second (default: the scene's)")
-    p.add_argument("--width", type=int, help="pixels (default 640, the app 1024)")
-    p.add_argument("--height", type=int, help="pixels (default 480, the app 768)")
-    p.add_argument("--seed", type=int, default=0, help="seed for anything random in a scene")
-    p.add_argument("--record-input", metavar="FILE",
-                   help="the app: save every input event with its frame, for --replay")
-    p.add_argument("--replay", metavar="FILE",
-                   help="with --headless: replay an input recording into the video")
-    p.add_argument("--lesson", help="run a lesson (see --list-lessons), in the app or --headless")
-    p.add_argument("--list-lessons", action="store_true", help="one line a lesson")
-    p.add_argument("--compare", action="append", default=[], metavar="KEY=VALUE[;KEY=VALUE]",
-                   help="a copy of the scene with these settings, side by side (repeatable)")
-    p.add_argument("--plots", action="store_true",
-                   help="live plots (energy, max strain, torn) drawn into the frames (the app: key p)")
-    p.add_argument("--plot", nargs="+", metavar="STATS",
-                   help="a figure from --stats files (JSON lines or CSV) to --out FIG.png|.svg")
-    p.add_argument("--precompile", action="store_true",
-                   help="compile what the app and --headless/--bench need for every scene (or the "
-                        "--scene given) into Taichi's disk cache, with progress: before a lesson")
-    p.add_argument("--precompile-app", action="store_true", help=argparse.SUPPRESS)  # its child
-    p.add_argument("--app-child", action="store_true", help=argparse.SUPPRESS)  # ui/background.py
+    p = Parser(description="Tearcloth: tearable cloth simulation on Taichi", usage="\n".join(
+        ["", *(f"  python main.py {m.usage}" for m in MODES if m.usage)]))
+
+    def opt(group, name, help, **kw):
+        """An option whose help says which modes take it (its default None: given or not)."""
+        where = [m.label for m in MODES if name[2:].replace("-", "_") in m.takes and m.usage]
+        group.add_argument(name, default=None, help=help + (f" [{', '.join(where)}]" if where
+                                                            and help != argparse.SUPPRESS else ""), **kw)
+    g = p.add_argument_group("options for every mode")
+    opt(g, "--scene", "scene name (see --list-scenes; default tear)")
+    opt(g, "--set", "override a scene parameter (repeatable; see --list-params)", action="append",
+        metavar="KEY=VALUE")
+    opt(g, "--stats", "write one row a frame to this file: JSON lines, or CSV for a .csv name")
+    opt(g, "--arch", "cpu, gpu, cuda or vulkan (default: best)")
+    opt(g, "--fps", "video frames a second (default: the scene's)", type=int)
+    opt(g, "--width", "pixels (default 640, the app 1024)", type=int)
+    opt(g, "--height", "pixels (default 480, the app 768)", type=int)
+    opt(g, "--seed", "seed for anything random in a scene (default 0)", type=int)
+    g = p.add_argument_group("the app (no mode flag) and --headless")
+    opt(g, "--lesson", "run a lesson (see --list-lessons)")
+    opt(g, "--compare", "a copy of the scene with these settings, side by side (repeatable)",
+        action="append", metavar="KEY=VALUE[;KEY=VALUE]")
+    opt(g, "--plots", "live plots (energy, max strain, torn) drawn into the frames (the app: key p)",
+        action="store_true")
+    opt(g, "--record-input", "save every input event with its frame, for --replay", metavar="FILE")
+    opt(g, "--app-child", argparse.SUPPRESS, action="store_true")          # ui/background.py
+    g = p.add_argument_group("--headless")
+    opt(g, "--headless", "record to --out without a window", action="store_true")
+    opt(g, "--out", "the video (.mp4 or .gif), or --plot's figure (.png or .svg)")
+    opt(g, "--frames", "frames to record or time", type=int)
+    opt(g, "--renderer", "ggui, software or auto (default)")
+    opt(g, "--replay", "replay an input recording into the video", metavar="FILE")
+    opt(g, "--export", "the cloth mesh each frame as PLY files and one animated USD", metavar="DIR")
+    g = p.add_argument_group("--bench (see docs/performance.md)")
+    opt(g, "--bench", "time the simulation", action="store_true")
+    opt(g, "--quick", "the short study", action="store_true")
+    opt(g, "--scaling", "cost against cloth size, memory, and what each feature costs",
+        action="store_true")
+    opt(g, "--json", "write the results as JSON")
+    opt(g, "--profile", "also print Taichi's kernel profile of the timed frames", action="store_true")
+    opt(g, "--compare-example", "also time Taichi's own cloth example (--scene drape)",
+        action="store_true")
+    opt(g, "--as-app", "also time the cloth as the window compiles it (wind and tearing in, for "
+                       "their sliders)", action="store_true")
+    g = p.add_argument_group("other modes")
+    opt(g, "--list-scenes", "one line a scene", action="store_true")
+    opt(g, "--list-params", "every --set key: unit, range, the scene's value (--scene NAME) and "
+                            "meaning", action="store_true")
+    opt(g, "--list-lessons", "one line a lesson", action="store_true")
+    opt(g, "--plot", "a figure from --stats files (JSON lines or CSV) to --out FIG.png|.svg",
+        nargs="+", metavar="STATS")
+    opt(g, "--precompile", "compile what the app and --headless/--bench need for every scene (or "
+                           "the --scene given) into Taichi's disk cache, with progress: before a "
+                           "lesson", action="store_true")
+    opt(g, "--precompile-app", argparse.SUPPRESS, action="store_true")
     a = p.parse_args(argv)
-    given = sys.argv if argv is None else argv
-    if a.precompile and (a.headless or a.bench or a.plot is not None or a.compare or a.lesson
-                         or a.replay or a.record_input):
-        fail("--precompile compiles the scenes as they start: use it alone, or with --scene NAME")
-    a.precompile_scenes = ([a.scene] if "--scene" in given else None) if a.precompile else None
-    if a.plot is not None:
-        if not a.out:
-            fail("--plot needs --out FIG.png or FIG.svg")
-        if not a.out.lower().endswith((".png", ".svg")):
-            fail(f"--out {a.out}: a figure must end in .png or .svg")
+    given = {k for k, v in vars(a).items() if v is not None}
+    for action in p._actions:
+        if getattr(a, action.dest, 0) is None:
+            setattr(a, action.dest, False if action.nargs == 0 else DEFAULTS.get(action.dest))
+    a.set, a.compare = list(a.set), list(a.compare)             # (not DEFAULTS' own lists)
+    check_mode(a, given)
+    check_values(a)
+    return a
+
+
+def check_mode(a, given):
+    """a.mode: the first mode whose flags are all given. Two modes' flags, an option the mode
+    does not take, or one it needs missing or refuses: one line, exit 2."""
+    flags = [flag(k) for k in sorted(MODE_FLAGS & given) if k != "scaling"]
+    if len(flags) > 1:
+        fail(f"{' and '.join(flags)} do not combine: each picks a mode (see --help)")
+    mode = next(m for m in MODES if m.picked_by <= given)
+    a.mode = mode.name
+    for k in sorted(given - mode.picked_by - mode.takes - COMMON):
+        where = [m.label for m in MODES if k in m.takes | m.picked_by and m.usage]
+        fail(f"{flag(k)} does not go with {mode.label}"
+             + (f": use it with {' or '.join(where)}" if where else ""))
+    for k, why in mode.refuses.items():
+        if k in given:
+            fail(why)
+    for k, why in mode.needs.items():
+        if k not in given:
+            fail(why)
+    if APART[0] & given and APART[1] & given:
+        fail(APART[2])
+    a.precompile_scenes = ([a.scene] if "scene" in given else None) if a.precompile else None
+
+
+def check_values(a):
     from cloth.runtime import ARCHES
+    if a.plot is not None and not a.out.lower().endswith((".png", ".svg")):
+        fail(f"--out {a.out}: a figure must end in .png or .svg")
     if a.arch not in ARCHES:
         fail(f"--arch {a.arch}: expected one of {', '.join(ARCHES[1:])}")
     if a.renderer not in ("auto", "ggui", "software"):
@@ -99,38 +175,18 @@ def parse(argv):
         fail(f"--frames {a.frames}: expected a whole number from 1 to 1000000")
     if a.fps is not None and not 1 <= a.fps <= 240:
         fail(f"--fps {a.fps}: expected 1 to 240")
-    window = not (a.headless or a.bench or a.list_scenes or a.list_params or a.list_lessons
-                  or a.plot is not None)
+    window = a.mode in ("app", "precompile_app")
     a.width = a.width or (1024 if window else 640)
     a.height = a.height or (768 if window else 480)
     for name in ("width", "height"):
         v = getattr(a, name)
         if not 16 <= v <= 8192:
             fail(f"--{name} {v}: expected 16 to 8192 pixels")
-    if a.profile and not (a.bench and "--scene" in (sys.argv if argv is None else argv)):
-        fail("--profile profiles one scene's simulation: use it as --bench --scene NAME --profile")
-    if a.as_app and not (a.bench and "--scene" in (sys.argv if argv is None else argv)):
-        fail("--as-app times one scene as the window builds it: use it as --bench --scene NAME --as-app")
-    if a.scaling and not a.bench:
-        fail("--scaling is a benchmark: use it as --bench --scaling")
-    if a.scaling and "--scene" in (sys.argv if argv is None else argv):
-        fail("--bench --scaling runs its own cloths: leave out --scene")
-    if a.replay and not a.headless:
-        fail("--replay plays a recording into a video: add --headless --out FILE")
-    if a.export and not a.headless:
-        fail("--export writes the meshes of a recording: use it with --headless --out FILE")
     if a.export and os.path.exists(a.export) and not os.path.isdir(a.export):
         fail(f"--export {a.export}: exists and is not a folder")
-    if a.record_input and (a.headless or a.bench):
-        fail("--record-input records the app's input: use it without --headless or --bench")
     if a.record_input and not os.path.isdir(os.path.dirname(os.path.abspath(a.record_input))):
         fail(f"--record-input {a.record_input}: its folder does not exist")
-    if (a.compare or a.lesson) and (a.bench or a.replay or a.record_input or a.export):
-        fail("--compare and --lesson run in the app or with --headless --out FILE; they do not "
-             "combine with --bench, --replay, --record-input or --export")
-    if a.headless:
-        if not a.out:
-            fail("--headless needs --out FILE (.mp4 or .gif)")
+    if a.mode == "headless":
         if not a.out.lower().endswith((".mp4", ".gif")):
             fail(f"--out {a.out}: the file must end in .mp4 or .gif")
         if a.out.lower().endswith(".mp4") and (a.width % 2 or a.height % 2):
@@ -141,7 +197,6 @@ def parse(argv):
     for path in (a.stats, a.json):
         if path and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
             fail(f"{path}: its folder does not exist")
-    return a
 
 
 def load_scene(a):
@@ -211,27 +266,27 @@ def main(argv=None):
     if argv is None:                # the command line, not a caller's process
         end_cleanly_on_sigterm()
     try:
-        return exit_code(dispatch(a, argv))
+        return exit_code(dispatch(a))
     except cloth.Unstable as e:
         print(f"main.py: {e}", file=sys.stderr)
         return 1
 
 
-def dispatch(a, argv):
-    if a.plot is not None:
+def dispatch(a):
+    if a.mode == "plot":
         from ui.figures import FigureError, plot_stats
         try:
             print(f"wrote {plot_stats(a.plot, a.out)}", file=sys.stderr)
         except FigureError as e:
             fail(str(e))
         return 0
-    if a.list_lessons:
+    if a.mode == "list_lessons":
         import lessons
         for les in lessons.all_lessons():
             print(f"{les.name:<17} {les.title}")
         return 0
     a.lesson_info = load_lesson(a) if a.lesson else None
-    if a.list_scenes:
+    if a.mode == "list_scenes":
         import scenes
         for sc in scenes.all_scenes():
             print(f"{sc.name:<10} {sc.summary}")
@@ -242,14 +297,14 @@ def dispatch(a, argv):
         a.scene, a.set = replay[0].get("scene", a.scene), list(replay[0].get("sets", [])) + a.set
     sc = load_scene(a)
     check_compare(a, sc)
-    if a.list_params:
+    if a.mode == "list_params":
         from cloth.scene import param_table
         print(f"--set KEY=VALUE for scene {sc.name} (another: --list-params --scene NAME)")
         print("\n".join(param_table(sc)))
         return 0
-    if a.precompile:
+    if a.mode == "precompile":
         return precompile(a.precompile_scenes)
-    if not (a.headless or a.bench or a.precompile_app) and sys.platform.startswith("linux") and not (
+    if a.mode == "app" and sys.platform.startswith("linux") and not (
             os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         fail("no display to open a window on: record with --headless --out FILE.mp4 "
              "(or run the app under Xvfb)")
@@ -262,24 +317,23 @@ def dispatch(a, argv):
         arch = init(a.arch, kernel_profiler=a.profile)
     except BackendUnavailable as e:
         fail(str(e))
-    if a.bench:
-        if a.scaling:
-            from bench.scaling import bench_scaling
-            return bench_scaling(arch, json_path=a.json)
-        if "--scene" not in (sys.argv if argv is None else argv):
-            from bench.study import bench_study
-            os.makedirs("recordings", exist_ok=True)
-            name = "work_precision_quick.png" if a.quick else "work_precision.png"
-            return bench_study(quick=a.quick, json_path=a.json,
-                               plot_path=os.path.join("recordings", name))
+    if a.mode == "bench_scaling":
+        from bench.scaling import bench_scaling
+        return bench_scaling(arch, json_path=a.json)
+    if a.mode == "bench":
+        from bench.study import bench_study
+        os.makedirs("recordings", exist_ok=True)
+        name = "work_precision_quick.png" if a.quick else "work_precision.png"
+        return bench_study(quick=a.quick, json_path=a.json, plot_path=os.path.join("recordings", name))
+    if a.mode == "bench_scene":
         from bench.scene import bench_scene
         return bench_scene(sc, arch, frames=a.frames or 60, json_path=a.json,
                            compare_example=a.compare_example, seed=a.seed, profile=a.profile,
                            as_app=a.as_app)
-    if a.headless:
+    if a.mode == "headless":
         return run_headless(a, sc, replay)
     from ui import app
-    if a.precompile_app:
+    if a.mode == "precompile_app":
         return app.precompile(sc, a)
     return app.run(sc, a, a.effective_sets, copies=compare_copies(a, sc, interactive=True))
 

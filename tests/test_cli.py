@@ -38,7 +38,47 @@ BAD = [
     (["--export", "meshes"], "--export"),
     (["--bench", "--as-app"], "--as-app"),
     (["--headless", "--out", "x.mp4", "--export", "README.md"], "not a folder"),
+    # main.MODES: one mode a command line, and each option with a mode that takes it
+    (["--bench", "--headless", "--out", "x.mp4"], "--bench and --headless do not combine"),
+    (["--list-scenes", "--plot", "a.jsonl", "--out", "f.png"], "do not combine"),
+    (["--bench", "--scene", "tear", "--quick"], "--quick does not go with --bench --scene NAME"),
+    (["--list-scenes", "--frames", "3"], "--frames does not go with --list-scenes"),
+    (["--scaling"], "use it with --bench --scaling"),
+    (["--bench", "--scaling", "--scene", "tear"], "leave out --scene"),
+    (["--headless", "--out", "x.mp4", "--lesson", "super_elastic", "--replay", "in.jsonl"],
+     "do not combine with --bench, --replay"),
 ]
+
+# Every command line the README, docs/ and the contract (../shared/DESIGN.md) give, and the mode
+# main.MODES picks for it
+DOCUMENTED = [
+    ("", "app"), ("--scene rip", "app"), ("--lesson euler_blowup", "app"),
+    ("--scene tear --stats s.jsonl --record-input in.jsonl", "app"),
+    ("--list-scenes", "list_scenes"), ("--list-lessons", "list_lessons"),
+    ("--list-params", "list_params"), ("--list-params --scene drape", "list_params"),
+    ("--headless --scene drape --frames 60 --out d.mp4", "headless"),
+    ("--headless --scene tear --frames 240 --out t.gif --width 320 --height 240", "headless"),
+    ("--headless --lesson break_vs_split --width 960 --height 440 --out t.mp4 --stats t.jsonl",
+     "headless"),
+    ("--headless --replay in.jsonl --out v.mp4", "headless"),
+    ("--headless --scene hanging --compare integrator=explicit_euler "
+     "--compare integrator=symplectic_euler --plots --out cmp.mp4", "headless"),
+    ("--headless --scene tear --frames 120 --out t.mp4 --export mesh_dir", "headless"),
+    ("--bench", "bench"), ("--bench --quick --json b.json", "bench"),
+    ("--bench --scene tear --set n=128", "bench_scene"),
+    ("--bench --scene drape --frames 60 --compare-example", "bench_scene"),
+    ("--bench --scene drape --profile", "bench_scene"), ("--bench --scene fold --as-app", "bench_scene"),
+    ("--bench --scaling --json s.json", "bench_scaling"), ("--bench --scaling --arch cuda", "bench_scaling"),
+    ("--plot a.jsonl b.jsonl --out f.png", "plot"),
+    ("--precompile", "precompile"), ("--precompile --scene rip", "precompile"),
+]
+
+
+@pytest.mark.parametrize("line,mode", DOCUMENTED, ids=[line or "(none)" for line, _ in DOCUMENTED])
+def test_every_documented_command_line_picks_its_mode(line, mode, tmp_path, monkeypatch):
+    import main
+    monkeypatch.chdir(tmp_path)
+    assert main.parse(line.split()).mode == mode
 
 
 @pytest.mark.parametrize("args,needle", BAD, ids=[" ".join(a) for a, _ in BAD])
