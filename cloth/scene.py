@@ -129,9 +129,10 @@ class Scene:
     def validate(self) -> "Scene":
         for key, spec in PARAMS.items():
             spec.check(key, getattr(self, key))
-        if self.tethers and self.tear_model != "split":
-            raise SceneError(f"tethers=1 needs tear_model=split (a split cuts the tethers across "
-                             f"it; '{self.tear_model}' never splits)")
+        if self.tethers and not TEAR_MODELS[self.tear_model].cuts_tethers:
+            cut = [t.name for t in TEAR_MODELS.values() if t.cuts_tethers]
+            raise SceneError(f"tethers=1 needs tear_model={' or '.join(cut)} (a tear must cut the "
+                             f"tethers across it; '{self.tear_model}' does not)")
         if self.tethers and not (self.pins or self.pinned_edges):
             raise SceneError(f"tethers=1 needs pins: scene {self.name} pins nothing, so there is "
                              f"nothing to tether to")

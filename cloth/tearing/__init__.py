@@ -13,13 +13,15 @@ class TearModelInfo:
     module: str             # cloth.tearing.<module>
     cls: str                # the class there
     yarns: bool             # it frays into yarns, which the window draws as tubes (ui/render.py)
+    cuts_tethers: bool      # a tear cuts the tethers across it (cloth/tethers.py): tethers=1 needs it
     summary: str
 
 
 MODELS = {t.name: t for t in (
-    TearModelInfo("split", "split", "VertexSplit", False, "vertex splitting (Souza et al. 2014)"),
-    TearModelInfo("break", "breaking", "SpringBreak", False, "springs vanish (the JavaScript demo's)"),
-    TearModelInfo("fray", "fray", "YarnFray", True, "into yarns (Metaaphanon et al. 2009)"),
+    TearModelInfo("split", "split", "VertexSplit", False, True, "vertex splitting (Souza et al. 2014)"),
+    TearModelInfo("break", "breaking", "SpringBreak", False, False,
+                  "springs vanish (the JavaScript demo's)"),
+    TearModelInfo("fray", "fray", "YarnFray", True, False, "into yarns (Metaaphanon et al. 2009)"),
 )}
 NAMES = tuple(MODELS)
 
