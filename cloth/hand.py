@@ -7,6 +7,8 @@ its offset), moving along a straight line over the frame's substeps."""
 import numpy as np
 import taichi as ti
 
+from .physics import kinematic
+
 NO_PARTICLE = -1
 
 
@@ -63,6 +65,17 @@ class Hand:
     def goal(self, p):
         """Where held particle p must be at the end of this substep."""
         return self.target[None] + self.offset[p]
+
+    @ti.func
+    def follow(self, p, x, h):
+        """Held particle p, now at x: its x and v at the end of the substep (physics.kinematic)."""
+        return kinematic(self.goal(p), x, h)
+
+    @ti.func
+    def velocity(self, p, x: ti.template(), h):
+        """The velocity that takes held particle p from x[p] onto its goal this substep (the
+        implicit solvers' held rows: physics.kinematic's v)."""
+        return kinematic(self.goal(p), x[p], h)[1]     # (the goal read first: the same bits)
 
     @ti.func
     def inv_mass(self, w: ti.template(), p):

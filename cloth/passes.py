@@ -19,8 +19,8 @@ import numpy as np
 import taichi as ti
 
 from .model import Family
-from .physics import (drag_force, ground_contact, project_box, sphere_contact, spring_force,
-                      push_only, spring_stiffness, strain_correction, tether_bound, wind_force)
+from .physics import (drag_coefficient, ground_contact, project_box, sphere_contact, spring_force,
+                      push_only, spring_stiffness, strain_correction, tether_bound, wind_coefficient)
 
 SPEED_LIMIT = 200.0     # m/s: no cloth here moves that fast unless the integration blew up
 SUBSTEP = ("integrate", "limit_strain", "correct_velocities", "tethers", "self_collide", "collide",
@@ -145,16 +145,40 @@ class Physics:
 
     @ti.func
     def external_force(self, p, vp):
-        """Gravity, drag and wind on p (seed eq. 3)."""
+        """Gravity, drag and wind on p (seed eq. 3), as a vector. (add_external is the same sum
+        by components, for the lanes; this form keeps the step-by-step path's bits: LLVM's
+        fast-math reassociation orders the components' sums otherwise, 3e-11 relative in
+        float64 on `flag` over 24 frames.)"""
         mp = self.model.m[p]
         prm = self.params
         fp = mp * prm.gravity[None]
         if ti.static(self.features.drag):
-            fp += drag_force(mp, vp, prm.drag[None], self.features.quadratic_drag)
+            fp += -drag_coefficient(mp, prm.drag[None], vp[0], vp[1], vp[2],
+                                    self.features.quadratic_drag) * vp
         if ti.static(self.features.wind):
             if prm.wind_on[None]:
-                fp += wind_force(self.state.normal[p], vp, prm.wind[None], prm.wind_coeff[None])
+                n = self.state.normal[p]
+                fp += wind_coefficient(n[0], n[1], n[2], vp[0], vp[1], vp[2], prm.wind[None],
+                                       prm.wind_coeff[None]) * n
         return fp
+
+    @ti.func
+    def add_external(self, start: ti.template(), m, v0, v1, v2, n0, n1, n2, wind: ti.template()):
+        """Gravity, drag and, where `wind`, wind on the area-weighted normal n (seed eq. 3) on a
+        particle of mass m and velocity v, plus the force components `start` (or None), by
+        components: SIMD lanes or one particle (solvers/lanes.py's chunks and extras)."""
+        prm = self.params
+        g = prm.gravity[None]
+        f0, f1, f2 = m * g[0], m * g[1], m * g[2]
+        if ti.static(start):
+            f0, f1, f2 = f0 + start[0], f1 + start[1], f2 + start[2]
+        if ti.static(self.features.drag):
+            s = drag_coefficient(m, prm.drag[None], v0, v1, v2, self.features.quadratic_drag)
+            f0, f1, f2 = f0 - s * v0, f1 - s * v1, f2 - s * v2
+        if ti.static(wind):
+            c = wind_coefficient(n0, n1, n2, v0, v1, v2, prm.wind[None], prm.wind_coeff[None])
+            f0, f1, f2 = f0 + c * n0, f1 + c * n1, f2 + c * n2
+        return f0, f1, f2
 
     @ti.kernel
     def compute_normals(self):

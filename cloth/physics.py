@@ -85,13 +85,36 @@ def tether_bound(l2, vd, L, free):
 
 
 @ti.func
-def xpbd_dlambda(C, lam, rate, k, kd, h, wsum):
+def xpbd_compliance(k, kd, h):
+    """XPBD's alpha~ = 1 / (k h^2) and gamma = kd / (k h) (Macklin et al. 2016, eq. 18 and 26:
+    compliance alpha = 1/k, damping beta = kd)."""
+    return 1.0 / (k * h * h), kd / (k * h)
+
+
+@ti.func
+def xpbd_dlambda(C, lam, rate, alpha, gamma, wsum, share):
     """XPBD's update of one distance constraint (Macklin et al. 2016, eq. 18) with its
-    damping (eq. 26): alpha~ = 1 / (k h^2), gamma = kd / (k h) (alpha = 1/k, beta = kd),
-    dlambda = (-C - alpha~ lambda - gamma rate) / ((1 + gamma) wsum + alpha~), rate = u . (x - x0)."""
-    alpha = 1.0 / (k * h * h)
-    gamma = kd / (k * h)
-    return (-C - alpha * lam - gamma * rate) / ((1.0 + gamma) * wsum + alpha)
+    damping (eq. 26), alpha~ and gamma from xpbd_compliance:
+    dlambda = (-C - alpha~ lambda - gamma rate) / ((1 + gamma) wsum + alpha~), rate = u . (x - x0).
+    share scales k and kd (a torn edge's share, the lanes' alive mask: 0 gives 0, no division
+    by it): the update multiplied through by it. Componentwise: scalars or SIMD lanes."""
+    return (share * (-C) - alpha * lam - share * gamma * rate) / (
+        (1.0 + gamma) * wsum * share + alpha)
+
+
+@ti.func
+def kinematic(goal, x, h):
+    """A particle the hand holds (cloth/hand.py), now at x: it lands on its goal at the end of
+    the substep, with the velocity that takes it there, (goal - x) / h. Componentwise or
+    vectors."""
+    return goal, (goal - x) / h
+
+
+@ti.func
+def speed_cap(speed, vmax):
+    """The factor that brings a velocity of this speed down to vmax (1 where it is slower):
+    self-collision's cap (cloth/selfcollision.py). Componentwise: scalars or SIMD lanes."""
+    return ti.select(speed > vmax, vmax / ti.max(speed, EPS), 1.0)
 
 
 @ti.func
@@ -108,12 +131,6 @@ def drag_coefficient(m, dc, v0, v1, v2, quadratic: ti.template()):
     if ti.static(quadratic):
         s *= ti.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     return s
-
-
-@ti.func
-def drag_force(m, v, dc, quadratic: ti.template()):
-    """Air drag (seed eq. 3): quadratic F = -m dc |v| v, or linear F = -m dc v."""
-    return -drag_coefficient(m, dc, v[0], v[1], v[2], quadratic) * v
 
 
 @ti.func
@@ -177,13 +194,6 @@ def wind_coefficient(nx, ny, nz, v0, v1, v2, wind, wc):
     a2 = nx * nx + ny * ny + nz * nz
     rate = (wind[0] - v0) * nx + (wind[1] - v1) * ny + (wind[2] - v2) * nz
     return ti.select(a2 > EPS * EPS, wc * rate * ti.rsqrt(ti.max(a2, EPS * EPS)), 0.0)
-
-
-@ti.func
-def wind_force(area_normal, v, wind, wc):
-    """Wind on the surface normal (seed eq. 3): F = wc (n . (W - v)) A n, as a vector."""
-    n = area_normal
-    return wind_coefficient(n[0], n[1], n[2], v[0], v[1], v[2], wind, wc) * n
 
 
 @ti.func

@@ -29,6 +29,8 @@ left out are counted, and the simulation warns once.
 import numpy as np
 import taichi as ti
 
+from .physics import speed_cap
+
 MAX_NEIGHBOURS = 48
 RADIUS = 2.0            # the search radius over the thickness
 SPEED = 0.25            # speed limit: SPEED * thickness a substep
@@ -45,6 +47,7 @@ class SelfCollision:
         self.real = model.real
         self.thickness = float(thickness)
         self.radius = RADIUS * self.thickness
+        self.slack = 0.5 * (self.radius - self.thickness)  # a move past it: the lists rebuilt
         # the rest distance at and under which a pair never collides
         self.near = max(REST_FACTOR * self.thickness, BEND_REACH * model.scene.spacing)
         self.cell = self.radius * max(CELL_FACTOR, 1.0)    # the search radius at least
@@ -137,7 +140,7 @@ class SelfCollision:
         """Has a particle moved past the slack since the last rebuild? (a plain store, rare:
         a float atomic max over every particle cost more than the projection)"""
         x = ti.static(self.state.x)
-        slack = 0.5 * (self.radius - self.thickness)
+        slack = self.slack
         self.moved[None] = 0
         ti.loop_config(serialize=self.model.loops.light)
         for p in range(self.model.live_particles[None]):
@@ -436,11 +439,13 @@ class SelfCollision:
         dx / h, its speed then capped at SPEED thickness / h."""
         x1 = x + self.dx[a]
         v1 = v + self.dx[a] / h
-        s = v1.norm()
-        vmax = SPEED * self.thickness / h
-        if s > vmax:
-            v1 *= vmax / s
-        return x1, v1
+        return x1, v1 * self.cap(v1.norm(), h)
+
+    @ti.func
+    def cap(self, speed, h):
+        """The factor that caps a listed particle's speed at SPEED thickness / h (scalars or
+        SIMD lanes: the lanes' pass applies it too)."""
+        return speed_cap(speed, SPEED * self.thickness / h)
 
     # ---------------------------------------------------------------- stats
     @ti.kernel

@@ -146,7 +146,7 @@ class Bridson(ImplicitEuler):
         ti.loop_config(serialize=m.loops.light)
         for p in range(m.live_particles[None]):     # x_n, v_n; held particles: the hand's v
             if hand.held[p]:
-                st.v[p] = (hand.goal(p) - st.x[p]) / h
+                st.v[p] = hand.velocity(p, st.x, h)
             self.x_n[p], self.v_n[p] = st.x[p], st.v[p]
         self.damping_pass(0.5)
         rz, rzb = self.warm_start(0.5)

@@ -124,8 +124,7 @@ class Euler(OnLanes):
             for b in ti.static(range(self.features.boxes)):   # no tunnelling through thin boxes
                 xo, vo = sweep_box(xp, xo, vo, m.box_lo[b], m.box_hi[b])
         elif hand.held[p]:
-            xo = hand.goal(p)
-            vo = (xo - xp) / h
+            xo, vo = hand.follow(p, xp, h)
         return xo, vo
 
     @ti.kernel

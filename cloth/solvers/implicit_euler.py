@@ -108,7 +108,7 @@ class ImplicitEuler(Solver):
         ti.loop_config(serialize=m.loops.heavy)
         for p in range(m.live_particles[None]):
             if hand.held[p]:
-                st.v[p] = (hand.goal(p) - st.x[p]) / h
+                st.v[p] = hand.velocity(p, st.x, h)
         ti.loop_config(serialize=m.loops.heavy)
         for p in range(m.live_particles[None]):
             self.dv[p] = ti.zero(self.dv[p])

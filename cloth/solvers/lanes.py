@@ -61,11 +61,10 @@ import taichi as ti
 from .base import Solver
 from ..model import Family
 from ..passes import NONE_BAD, blown_up, first_bad
-from ..physics import (EPS, drag_coefficient, euler_update, ground_contact, push_only,
-                       sphere_contact, spring_coefficient, spring_stiffness, tether_bound,
-                       wind_coefficient, xpbd_dlambda)
+from ..physics import (EPS, euler_update, ground_contact, kinematic, push_only,
+                       sphere_contact, spring_coefficient, spring_stiffness,
+                       strain_correction, tether_bound, xpbd_compliance, xpbd_dlambda)
 from ..runtime import Launcher, own_attributes_first, skips_taichi_cse
-from ..selfcollision import SPEED as SELF_SPEED
 from ..tearing.base import Change
 
 GHOST = 2          # the stencil reaches two rows (bend springs)
@@ -630,7 +629,7 @@ class Lanes:
         back with their speed caps (their ghost copies: the exchange after)."""
         sc, m = self.selfc, self.model
         x = ti.static(self.state.x)
-        slack = 0.5 * (sc.radius - sc.thickness)
+        slack = sc.slack
         sc.moved[None] = 0
         if ti.static(par):
             ti.loop_config(serialize=False)
@@ -711,7 +710,6 @@ class Lanes:
             sc.aw[a] = self.hand.inv_mass(m.w, sc.act[a])
         sc.project(ti.static(not par or self.model.loops.heavy))
         h = self.params.dt[None]
-        vmax = SELF_SPEED * sc.thickness / h
         if ti.static(par):
             ti.loop_config(serialize=False)
         for k in range(self.n_slot_chunks[None]):
@@ -729,7 +727,7 @@ class Lanes:
                             dx[e][l] = sc.dx[sl[l]][e]
             v = [self.s[b, 3 + e, gi, gj] + dx[e] / h for e in ti.static(range(3))]
             sp = ti.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            cap = ti.select((on > 0) & (sp > vmax), vmax / ti.max(sp, EPS), 1.0)
+            cap = ti.select(on > 0, sc.cap(sp, h), 1.0)
             for e in ti.static(range(3)):
                 self.s[b, e, gi, gj] += dx[e]
                 self.s[b, 3 + e, gi, gj] = ti.select(on > 0, v[e] * cap, self.s[b, 3 + e, gi, gj])
@@ -853,36 +851,27 @@ class Lanes:
         end's accumulator (Newton's third law; the far chunk comes later in the loop), except
         a spring that crosses into the next lane, whose far chunk came first: both ends work
         that one out, as without push every spring."""
-        n = ti.static(self.n)
-        prm, md = self.params, self.model
+        prm = self.params
         dst = 1 - src
         h = prm.dt[None]
         explicit = prm.explicit[None] == 1
         kd = prm.kd[None]
-        g = prm.gravity[None]
         mu = prm.friction[None]
         gi, gj = ib + GHOST, j + GHOST
         x0, x1, x2 = self.s[src, X, gi, gj], self.s[src, Y, gi, gj], self.s[src, Z, gi, gj]
         v0, v1, v2 = self.s[src, VX, gi, gj], self.s[src, VY, gi, gj], self.s[src, VZ, gi, gj]
         m, w = self.m[ib, j], self.w[gi, gj]
-        f0, f1, f2 = m * g[0], m * g[1], m * g[2]
-        if ti.static(push):             # the reactions earlier chunks pushed here
-            f0 += self.facc[0, ib, gj]
-            f1 += self.facc[1, ib, gj]
-            f2 += self.facc[2, ib, gj]
-            for e in ti.static(range(3)):
-                self.facc[e, ib, gj] = ti.zero(f0)
-        if ti.static(self.features.drag):
-            s = drag_coefficient(m, prm.drag[None], v0, v1, v2, self.features.quadratic_drag)
-            f0 -= s * v0
-            f1 -= s * v1
-            f2 -= s * v2
+        nx, ny, nz = ti.zero(x0), ti.zero(x0), ti.zero(x0)
         if ti.static(wind):
             nx, ny, nz = self.nrm[0, ib, j], self.nrm[1, ib, j], self.nrm[2, ib, j]
-            c = wind_coefficient(nx, ny, nz, v0, v1, v2, prm.wind[None], prm.wind_coeff[None])
-            f0 += c * nx
-            f1 += c * ny
-            f2 += c * nz
+        f0, f1, f2 = ti.zero(x0), ti.zero(x0), ti.zero(x0)
+        if ti.static(push):             # and the reactions earlier chunks pushed here
+            f0, f1, f2 = self.physics.add_external([self.facc[e, ib, gj] for e in range(3)],
+                                                   m, v0, v1, v2, nx, ny, nz, wind)
+            for e in ti.static(range(3)):
+                self.facc[e, ib, gj] = ti.zero(x0)
+        else:
+            f0, f1, f2 = self.physics.add_external(None, m, v0, v1, v2, nx, ny, nz, wind)
         # the springs as forces; XPBD predicts with the external forces alone
         for k, o in ti.static(enumerate(self.stencil if not self.xpbd else [])):
             di, dj = ti.static(o[0], o[1])
@@ -909,12 +898,11 @@ class Lanes:
         y2, n2 = euler_update(x2, v2, f2, w, h, explicit)
         if moving:
             hm = self.held[ib, j] > 0
-            g0 = target[0] + self.off[0, ib, j]
-            g1 = target[1] + self.off[1, ib, j]
-            g2 = target[2] + self.off[2, ib, j]
-            n0, n1, n2 = ti.select(hm, (g0 - x0) / h, n0), ti.select(hm, (g1 - x1) / h, n1), \
-                ti.select(hm, (g2 - x2) / h, n2)
+            g0, u0 = kinematic(target[0] + self.off[0, ib, j], x0, h)
+            g1, u1 = kinematic(target[1] + self.off[1, ib, j], x1, h)
+            g2, u2 = kinematic(target[2] + self.off[2, ib, j], x2, h)
             y0, y1, y2 = ti.select(hm, g0, y0), ti.select(hm, g1, y1), ti.select(hm, g2, y2)
+            n0, n1, n2 = ti.select(hm, u0, n0), ti.select(hm, u1, n1), ti.select(hm, u2, n2)
         if ti.static(contacts and (self.features.ground or self.features.spheres)):
             y0, y1, y2, n0, n1, n2 = self.collide_lanes(y0, y1, y2, n0, n1, n2, w > 0, mu)
         out = ti.static([(X, y0), (Y, y1), (Z, y2), (VX, n0), (VY, n1), (VZ, n2)])
@@ -1074,20 +1062,17 @@ class Lanes:
             xp, vp = self.ex_x[src, p - self.P0], self.ex_v[src, p - self.P0]
             xo, vo = xp, vp
             if hand.moves_freely(md.w, p):
-                fp = self.ex_f[p - self.P0] + md.m[p] * prm.gravity[None]
-                if ti.static(self.features.drag):
-                    fp -= drag_coefficient(md.m[p], prm.drag[None], vp[0], vp[1], vp[2],
-                                           self.features.quadratic_drag) * vp
+                fs, nn = self.ex_f[p - self.P0], ti.zero(vp)
                 if ti.static(wind):
                     nn = st.normal[p]
-                    fp += wind_coefficient(nn[0], nn[1], nn[2], vp[0], vp[1], vp[2],
-                                           prm.wind[None], prm.wind_coeff[None]) * nn
+                f0, f1, f2 = self.physics.add_external([fs[0], fs[1], fs[2]], md.m[p], vp[0], vp[1],
+                                                       vp[2], nn[0], nn[1], nn[2], wind)
+                fp = ti.Vector([f0, f1, f2], self.real)
                 xo, vo = euler_update(xp, vp, fp, md.w[p], h, explicit)
                 if ti.static(contacts):
                     xo, vo = self.physics.collide_particle(xo, vo, mu)
             elif hand.held[p] and moving:
-                xo = target + hand.offset[p]
-                vo = (xo - xp) / h
+                xo, vo = kinematic(target + hand.offset[p], xp, h)
             self.ex_x[dst, p - self.P0], self.ex_v[dst, p - self.P0] = xo, vo
 
     # ---- a colour's chunks and a spring's two ends
@@ -1188,9 +1173,7 @@ class Lanes:
         h = prm.dt[None]
         kk = spring_stiffness(prm.k_family[None][fam], fam, L, self.features.membrane)
         stiff = kk > 0
-        kk = ti.max(kk, EPS)
-        alpha = 1.0 / (kk * h * h)      # alpha~ = compliance / h^2, compliance = 1 / k
-        gamma = prm.kd[None] / (kk * h)     # eq. 26: alpha~ beta h with beta = kd
+        alpha, gamma = xpbd_compliance(ti.max(kk, EPS), prm.kd[None], h)
         span = ti.static(self.colour_span(axis, block))
         if ti.static(par):
             ti.loop_config(serialize=False)
@@ -1231,10 +1214,7 @@ class Lanes:
         lam = ti.zero(dx)
         if ti.static(keep):
             lam = self.lam[r, ib, j]
-        # dlambda = (-C - alpha~ lambda - gamma rate) / ((1 + gamma)(w1 + w2) + alpha~),
-        # with k and kd scaled by the share (alpha~ / share): multiplied through by it
-        dl = (share * (-C) - alpha * lam - share * gamma * rate) / (
-            (1.0 + gamma) * (wp + wq) * share + alpha)
+        dl = xpbd_dlambda(C, lam, rate, alpha, gamma, wp + wq, share)
         dl = ti.select(ok, dl, 0.0) * ti.select(stiff, 1.0, 0.0)
         if ti.static(keep):
             self.lam[r, ib, j] = lam + dl
@@ -1265,7 +1245,9 @@ class Lanes:
                         lam = 0.0 * l
                         if ti.static(keep):
                             lam = self.ex_lam[s]
-                        dl = xpbd_dlambda(l - L, lam, u.dot(h * (va - vb)), k, kd, h, wa + wb)
+                        alpha, gamma = xpbd_compliance(k, kd, h)
+                        dl = xpbd_dlambda(l - L, lam, u.dot(h * (va - vb)), alpha, gamma, wa + wb,
+                                          1.0)
                         if ti.static(keep):
                             self.ex_lam[s] = lam + dl
                         self.put(b, pa, xa + wa * dl * u, va + wa * dl * u / h)
@@ -1333,11 +1315,8 @@ class Lanes:
                 wa, wb = hand.inv_mass(md.w, pa), hand.inv_mass(md.w, pb)
                 xa, va = self.get(b, pa)
                 xb, vb = self.get(b, pb)
-                d = xa - xb
-                l = d.norm()
-                lmax = (1.0 + tau) * md.spring_L[s]
-                if l > lmax and wa + wb > 0 and l > EPS:
-                    dc = -(l - lmax) / (l * (wa + wb)) * d
+                dc = strain_correction(xa, xb, wa, wb, md.spring_L[s], tau)
+                if (dc != 0.0).any():
                     self.put(b, pa, xa + wa * dc, va)       # v: limit_velocities
                     self.put(b, pb, xb - wb * dc, vb)
                     for p in ti.static([pa, pb]):     # a grid end moved: its column's ghosts

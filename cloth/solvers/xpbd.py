@@ -19,7 +19,7 @@ path only) or boxes need the swept test; elsewhere substep by substep.
 import taichi as ti
 
 from ..model import Family
-from ..physics import push_only, xpbd_dlambda
+from ..physics import push_only, xpbd_compliance, xpbd_dlambda
 from .lanes import OnLanes
 
 
@@ -64,8 +64,7 @@ class XPBD(OnLanes):
                 vp += h * m.w[p] * self.physics.external_force(p, vp)
                 st.v[p], st.x[p] = vp, xp + h * vp
             elif hand.held[p]:          # its velocity this substep: the dampers read it
-                g = hand.goal(p)
-                st.v[p], st.x[p] = (g - xp) / h, g
+                st.x[p], st.v[p] = hand.follow(p, xp, h)
         ti.loop_config(serialize=m.loops.light)
         for s in range(m.live_springs[None]):
             self.lam[s] = 0.0
@@ -85,7 +84,8 @@ class XPBD(OnLanes):
         if l > 1e-12 and k > 0 and wa + wb > 0:
             u = x12 / l
             rate = u.dot(h * (v[a] - v[b]) + self.dx[a] - self.dx[b])   # u . (x - x0)
-            dl = xpbd_dlambda(l - L, self.lam[s], rate, k, kd, h, wa + wb)
+            alpha, gamma = xpbd_compliance(k, kd, h)
+            dl = xpbd_dlambda(l - L, self.lam[s], rate, alpha, gamma, wa + wb, 1.0)
             x[a] += wa * dl * u
             x[b] -= wb * dl * u
             self.dx[a] += wa * dl * u
