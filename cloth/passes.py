@@ -27,6 +27,15 @@ SUBSTEP = ("integrate", "limit_strain", "correct_velocities", "tethers", "self_c
            "find_tears")
 
 
+def runs(name, features, sweeps, tear):
+    """Does pass `name` of SUBSTEP run in this cloth's substep? (its Features; sweeps: Provot's
+    sweeps compiled, tear: the tear search). Both paths ask: Physics.constraint_passes and
+    Lanes.substep run the passes after the integration in SUBSTEP's order."""
+    return {"integrate": True, "limit_strain": sweeps > 0, "correct_velocities": sweeps > 0,
+            "tethers": features.tethers, "self_collide": features.self_collision,
+            "collide": features.colliders, "find_tears": bool(tear)}[name]
+
+
 @ti.data_oriented
 class Physics:
     """The forces, constraints and checks of one cloth: model, state, live parameters and
@@ -199,20 +208,25 @@ class Physics:
     # ---------------------------------------------------------------- constraints
     @ti.func
     def constraint_passes(self, sweeps: ti.template(), tear: ti.template()):
-        """Everything after the integration, in order: Provot's sweeps and the velocity
-        correction, collisions, the tear check (returns its candidates)."""
-        if ti.static(sweeps > 0):
-            self.limit_strain_pass(sweeps)
-            self.correct_velocities_pass()
-        if ti.static(self.features.tethers):
-            self.tether_pass()
-        if ti.static(self.features.self_collision):
-            self.selfc.pass_()
-        if ti.static(self.features.colliders):
-            self.collide_pass()
+        """Everything after the integration, in SUBSTEP's order, each where `runs` says:
+        Provot's sweeps and the velocity correction, tethers, self-collision, collisions, the
+        tear check (returns its candidates)."""
         n = 0
-        if ti.static(tear):
-            n = self.tears.find_pass()
+        for name in ti.static(SUBSTEP[1:]):
+            if ti.static(not runs(name, self.features, sweeps, tear)):
+                pass
+            elif ti.static(name == "limit_strain"):
+                self.limit_strain_pass(sweeps)
+            elif ti.static(name == "correct_velocities"):
+                self.correct_velocities_pass()
+            elif ti.static(name == "tethers"):
+                self.tether_pass()
+            elif ti.static(name == "self_collide"):
+                self.selfc.pass_()
+            elif ti.static(name == "collide"):
+                self.collide_pass()
+            else:
+                n = self.tears.find_pass()
         return n
 
     @ti.kernel

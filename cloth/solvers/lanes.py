@@ -60,7 +60,7 @@ import taichi as ti
 
 from .base import Solver
 from ..model import Family
-from ..passes import NONE_BAD, blown_up, first_bad
+from ..passes import NONE_BAD, SUBSTEP, blown_up, first_bad, runs
 from ..physics import (EPS, euler_update, ground_contact, kinematic, push_only,
                        sphere_contact, spring_coefficient, spring_stiffness,
                        strain_correction, tether_bound, xpbd_compliance, xpbd_dlambda)
@@ -579,29 +579,35 @@ class Lanes:
                 ti.loop_config(serialize=False)
             for ib, j in ti.ndrange(self.R, self.n):
                 self.flag_chunk(dst, ib, j, lim)
-        if ti.static(sweeps > 0):
-            self.save_extras(dst)
-            if ti.static(par):          # each pass a parallel loop of its own: unrolled
-                for _ in ti.static(range(sweeps)):
-                    self.limit_sweep(dst, par)
-            else:                       # inside the frame's serial loop: a loop, compiled once
-                for _ in range(sweeps):
-                    self.limit_sweep(dst, par)
-            self.limit_velocities(dst, par)
-        if ti.static(self.tethered):
-            if ti.static(par):
-                ti.loop_config(serialize=False)
-            for ib, j in ti.ndrange(self.R, self.n):
-                self.tether_chunk(dst, ib, j)
-        if ti.static(selfc):
-            self.self_collide(dst, par)
-        if ti.static(late):
-            self.collide_pass(dst, par)
-            self.exchange(dst, 0, 6, par, False, True)
-        elif ti.static(sweeps > 0 or self.tethered or selfc):   # a tether or a contact moves
-            self.exchange(dst, 0, 6, par, ti.static(not (self.tethered or selfc)), True)  # any column
-        if ti.static(tear):
-            self.find_tears(dst)
+        # the passes after the integration in cloth/passes.py's order (SUBSTEP, runs)
+        for name in ti.static(SUBSTEP[1:]):
+            if ti.static(name == "collide"):    # last, or (not late) inside the integration;
+                if ti.static(late):             # then the ghosts of what the passes moved
+                    self.collide_pass(dst, par)
+                    self.exchange(dst, 0, 6, par, False, True)
+                elif ti.static(sweeps > 0 or self.tethered or selfc):   # a tether or a contact
+                    self.exchange(dst, 0, 6, par, ti.static(not (self.tethered or selfc)), True)
+            elif ti.static(not runs(name, self.features, sweeps, tear)):
+                pass
+            elif ti.static(name == "limit_strain"):
+                self.save_extras(dst)
+                if ti.static(par):          # each pass a parallel loop of its own: unrolled
+                    for _ in ti.static(range(sweeps)):
+                        self.limit_sweep(dst, par)
+                else:                       # inside the frame's serial loop: a loop, compiled once
+                    for _ in range(sweeps):
+                        self.limit_sweep(dst, par)
+            elif ti.static(name == "correct_velocities"):
+                self.limit_velocities(dst, par)
+            elif ti.static(name == "tethers"):
+                if ti.static(par):
+                    ti.loop_config(serialize=False)
+                for ib, j in ti.ndrange(self.R, self.n):
+                    self.tether_chunk(dst, ib, j)
+            elif ti.static(name == "self_collide"):
+                self.self_collide(dst, par)
+            else:
+                self.find_tears(dst)
 
     @ti.func
     def tether_chunk(self, b, ib, j):
