@@ -47,66 +47,132 @@ class Drag:
 
 
 @dataclass(frozen=True)
+class Param:
+    kind: type
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple = ()
+    help: str = ""
+    lo_open: bool = False       # lo itself not allowed
+    unit: str = ""              # SI unit of the value ("" for counts, ratios and names)
+
+    def describe(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        lo = "(" if self.lo_open else "["
+        return f"{self.kind.__name__} in {lo}{self.lo:g}, {self.hi:g}]"
+
+    def check(self, key, value):
+        if self.choices:
+            if value not in self.choices:
+                raise SceneError(f"{key}: '{value}' is not {self.describe()}")
+            return
+        vals = value if isinstance(value, tuple) else (value,)
+        for x in vals:
+            if not math.isfinite(x) or x < self.lo or x > self.hi or (self.lo_open and x == self.lo):
+                raise SceneError(f"{key}={value}: out of range, expected {self.describe()}")
+
+    def parse(self, key, text, current):
+        if self.choices:
+            value = text
+        elif key == "wind":
+            value = parse_wind(text, current)
+        else:
+            try:
+                value = self.kind(float(text)) if self.kind is float else int(text)
+            except ValueError:
+                raise SceneError(f"{key}={text}: not a number, expected {self.describe()}") from None
+        self.check(key, value)
+        return value
+
+
+def param(default, lo=None, hi=None, unit="", help="", choices=(), lo_open=False):
+    """A Scene field that --set may change, declared once: its default, the accepted range
+    (or choices), its SI unit ("" for counts, ratios and names) and meaning, all read by
+    validation, --set and --list-params (PARAMS)."""
+    kind = str if choices else type(default[0] if isinstance(default, tuple) else default)
+    spec = Param(kind, lo, hi, tuple(choices), help, lo_open, unit)
+    return dataclasses.field(default=default, metadata={"param": spec})
+
+
+@dataclass(frozen=True)
 class Scene:
     name: str
     summary: str
     # material and resolution
-    n: int = 32                 # particles along each side
-    size: float = 1.0           # side length (m)
-    mass: float = 1.0           # total mass (kg), spread evenly over the particles
+    n: int = param(32, 2, 2048, help="particles along each side")
+    size: float = param(1.0, 0, 100, "m", "side length (m)", lo_open=True)
+    mass: float = param(1.0, 0, 1e9, "kg", "total mass (kg), spread evenly over the particles",
+                        lo_open=True)
     # Springs (physics.spring_stiffness). membrane, a sheet's rule: in-plane k = ks (N/m), bend
     # k = ks_bend / L^2 (N m); rope (and any 1-D chain): k = ks / L for every family (N on strain)
-    spring_scaling: str = "membrane"
-    ks: float = 1e3             # structural stiffness: N/m (membrane) or N on strain (rope)
-    ks_shear: float = 1e2       # shear stiffness, as ks
-    ks_bend: float = 1e-1       # bend stiffness: N m (membrane) or N (rope); 0 drops the bend springs
-    kd: float = 0.05            # damper of every spring (N s/m), seed eq. 4
-    drag: float = 0.1           # air drag per unit mass: linear 1/s, quadratic 1/m
-    drag_model: str = "quadratic"
-    gravity: float = 9.81       # m/s^2, along -y
-    wind: tuple = (0.0, 0.0, 0.0)   # wind velocity (m/s)
-    wind_coeff: float = 1.0     # wc of seed eq. 3 (kg/(m^2 s)): force per area per m/s along n
+    spring_scaling: str = param("membrane", choices=SPRING_SCALINGS,
+                                help="membrane: k = ks, bend ks_bend/L^2 (a sheet); rope: k = ks/L")
+    ks: float = param(1e3, 0, 1e12, "N/m", "structural stiffness (k = ks; rope: ks/L)")
+    ks_shear: float = param(1e2, 0, 1e12, "N/m", "shear stiffness (as ks)")
+    ks_bend: float = param(1e-1, 0, 1e12, "N m",
+                           "bend stiffness (k = ks_bend/L^2; rope: ks_bend/L); 0 drops them")
+    kd: float = param(0.05, 0, 1e9, "N s/m", "spring damper (N s/m), seed eq. 4")
+    drag: float = param(0.1, 0, 1e4, "1/s or 1/m", "air drag per unit mass")  # unit: unit_of
+    drag_model: str = param("quadratic", choices=DRAG_MODELS, help="quadratic (seed eq. 3) or linear")
+    gravity: float = param(9.81, -1e4, 1e4, "m/s^2", "gravity (m/s^2) along -y")
+    wind: tuple = param((0.0, 0.0, 0.0), -1e4, 1e4, "m/s", "wind speed or x,y,z (m/s)")
+    wind_coeff: float = param(1.0, 0, 1e6, "kg/(m^2 s)",
+                              "wind constant wc of seed eq. 3 (kg/(m^2 s)): force per area per m/s along n")
     # time stepping
-    integrator: str = "symplectic_euler"
-    dt: float = 1.0 / 60 / 32   # substep length (s)
-    substeps: int = 32          # substeps per frame
-    strain_limit: float = 0.1   # Provot's critical deformation rate; 0 switches it off
-    strain_iters: int = 4
-    tethers: int = 0            # 1: long-range attachments to the pins (Kim et al. 2012), cut by tears
-    tear_strain: float = 0.0    # strain at which a spring breaks; 0 switches tearing off
-    tear_max_per_step: int = 8  # breaks a substep at most, worst first
-    tear_capacity: float = 0.5  # spare particle slots for split vertices, as a fraction
-    tear_model: str = "split"   # how a broken spring cuts the mesh (cloth/tearing)
+    integrator: str = param("symplectic_euler", choices=INTEGRATORS, help="time integrator")
+    dt: float = param(1.0 / 60 / 32, 0, 1, "s", "substep length (s)", lo_open=True)
+    substeps: int = param(32, 1, 100000, help="substeps per frame")
+    strain_limit: float = param(0.1, 0, 10, help="Provot's limit on stretch, 0.1 = 10 %; 0 = off")
+    strain_iters: int = param(4, 0, 1000, help="strain-limiting sweeps per substep")
+    tethers: int = param(0, 0, 1, help="1: tether each particle to its nearest pin at its rest "
+                                       "distance (Kim et al. 2012); a tear cuts them")
+    tear_strain: float = param(0.0, 0, 100, help="strain at which a spring breaks; 0 = off")
+    tear_max_per_step: int = param(8, 1, 100000, help="spring breaks a substep at most, worst first")
+    tear_capacity: float = param(0.5, 0, 10, help="spare particles for tearing, fraction of n^2")
+    tear_model: str = param("split", choices=TEAR_MODEL_NAMES, help="; ".join(
+        f"{t.name}: {t.summary}" for t in TEAR_MODELS.values()))
     # fraying (tear_model=fray, Metaaphanon et al. 2009; cloth/tearing/fray.py)
-    yarn_thickness: float = 0.0     # T, the warp-weft gap at a crossing (m); 0: a quarter spacing
-    bind_strain: float = 0.5    # a binding's stretch (of T) at which warp and weft part for good
-    yarn_break_strain: float = 1.0  # a yarn segment's strain at which it breaks
-    fray_radius: int = 1        # crossings within this many grid steps of a torn spring switch
-    fray_ease: float = 0.6      # sheet springs next to a broken yarn tear at this x tear_strain
-    draw_yarns: int = 0         # 1: draw the whole cloth as yarns (the Y key)
-    tear_force: float = 0.0     # xpbd: constraint force (N, lambda / h^2) that breaks a spring; 0 off
-    cg_tol: float = 1e-4        # implicit_euler: CG stops when the residual fell by this factor
-    cg_iters: int = 100         # implicit_euler: CG iterations a step at most
-    xpbd_iters: int = 1         # xpbd: constraint sweeps a substep (small steps: 1)
+    yarn_thickness: float = param(0.0, 0, 1, "m", "fray: thread thickness T, the warp-weft gap "
+                                                  "(m); 0 = a quarter of the spacing")
+    bind_strain: float = param(0.5, 0, 100, help="fray: a crossing's binding releases past this "
+                                                 "stretch of T", lo_open=True)
+    yarn_break_strain: float = param(1.0, 0, 100, help="fray: strain at which a yarn segment "
+                                                       "breaks", lo_open=True)
+    fray_radius: int = param(1, 0, 8, help="fray: crossings within this many grid steps of a torn "
+                                           "spring become yarns")
+    fray_ease: float = param(0.6, 0, 1, help="fray: sheet springs next to a broken yarn tear at "
+                                             "fray_ease x tear_strain", lo_open=True)
+    draw_yarns: int = param(0, 0, 1, help="1: draw the whole cloth as yarns (key Y)")
+    tear_force: float = param(0.0, 0, 1e12, "N", "xpbd: constraint force (N, lambda / h^2) that "
+                                                 "breaks a spring; 0 = off")
+    cg_tol: float = param(1e-4, 0, 1, help="implicit_euler, bdf2, bridson: relative CG tolerance",
+                          lo_open=True)
+    cg_iters: int = param(100, 1, 100000, help="implicit_euler, bdf2, bridson: CG iterations a "
+                                               "solve at most")
+    xpbd_iters: int = param(1, 1, 10000, help="xpbd: constraint sweeps a substep (small steps: 1)")
     # placement: grid point (i, j) sits at origin + i*h*axis_u + j*h*axis_v, h = size/(n-1)
     origin: tuple = (-0.5, 1.0, 0.0)
     axis_u: tuple = (1.0, 0.0, 0.0)
     axis_v: tuple = (0.0, -1.0, 0.0)
-    jitter: float = 0.0         # random offset (m) of the whole cloth in the u-v plane (seeded)
+    jitter: float = param(0.0, 0, 100, "m", "random offset of the cloth in the u-v plane at start "
+                                            "(m, seeded)")
     pins: tuple = ()            # (u, v) grid coordinates in [0, 1]; the nearest particle is pinned
     pinned_edges: tuple = ()    # any of "u0", "u1", "v0", "v1": every particle with u (or v) = 0 or 1
     # collisions (Mueller et al. 2007): ground height or None, spheres, boxes
     ground: float | None = None
     spheres: tuple = ()
     boxes: tuple = ()
-    friction: float = 0.3
-    thickness: float = 0.002    # collision margin (m)
-    self_collision: int = 0     # 1: the cloth collides with itself (cloth/selfcollision.py)
-    self_thickness: float = 0.0  # closest two particles may come (m); 0: the grid spacing
+    friction: float = param(0.3, 0, 10, help="Coulomb friction against colliders")
+    thickness: float = param(0.002, 0, 1, "m", "collision margin (m)")
+    self_collision: int = param(0, 0, 1, help="1: the cloth collides with itself (particles kept "
+                                              "self_thickness apart)")
+    self_thickness: float = param(0.0, 0, 1, "m", "closest two particles not neighbours at rest "
+                                                  "may come (m); 0 = the grid spacing")
     # look and script
     camera: tuple = ((0.0, 0.6, 2.6), (0.0, 0.5, 0.0))   # position, look-at
     drags: tuple = ()
-    fps: int = 60
+    fps: int = param(60, 1, 1000, "1/s", "frames per simulated second")
 
     @property
     def frame_time(self) -> float:
@@ -173,46 +239,6 @@ class Scene:
         return dataclasses.replace(self, **changes).validate()
 
 
-@dataclass(frozen=True)
-class Param:
-    kind: type
-    lo: float | None = None
-    hi: float | None = None
-    choices: tuple = ()
-    help: str = ""
-    lo_open: bool = False       # lo itself not allowed
-    unit: str = ""              # SI unit of the value ("" for counts, ratios and names)
-
-    def describe(self) -> str:
-        if self.choices:
-            return "one of " + ", ".join(self.choices)
-        lo = "(" if self.lo_open else "["
-        return f"{self.kind.__name__} in {lo}{self.lo:g}, {self.hi:g}]"
-
-    def check(self, key, value):
-        if self.choices:
-            if value not in self.choices:
-                raise SceneError(f"{key}: '{value}' is not {self.describe()}")
-            return
-        vals = value if isinstance(value, tuple) else (value,)
-        for x in vals:
-            if not math.isfinite(x) or x < self.lo or x > self.hi or (self.lo_open and x == self.lo):
-                raise SceneError(f"{key}={value}: out of range, expected {self.describe()}")
-
-    def parse(self, key, text, current):
-        if self.choices:
-            value = text
-        elif key == "wind":
-            value = parse_wind(text, current)
-        else:
-            try:
-                value = self.kind(float(text)) if self.kind is float else int(text)
-            except ValueError:
-                raise SceneError(f"{key}={text}: not a number, expected {self.describe()}") from None
-        self.check(key, value)
-        return value
-
-
 def parse_wind(text, current):
     """'5' keeps the scene's wind direction (or +x) at 5 m/s; 'x,y,z' gives the velocity."""
     try:
@@ -228,55 +254,8 @@ def parse_wind(text, current):
     return tuple(parts[0] * c for c in d)
 
 
-PARAMS = {
-    "n": Param(int, 2, 2048, help="particles along each side"),
-    "size": Param(float, 0, 100, lo_open=True, help="side length (m)", unit="m"),
-    "mass": Param(float, 0, 1e9, lo_open=True, help="total mass (kg)", unit="kg"),
-    "spring_scaling": Param(str, choices=SPRING_SCALINGS,
-                            help="membrane: k = ks, bend ks_bend/L^2 (a sheet); rope: k = ks/L"),
-    "ks": Param(float, 0, 1e12, help="structural stiffness (k = ks; rope: ks/L)", unit="N/m"),
-    "ks_shear": Param(float, 0, 1e12, help="shear stiffness (as ks)", unit="N/m"),
-    "ks_bend": Param(float, 0, 1e12, unit="N m",
-                     help="bend stiffness (k = ks_bend/L^2; rope: ks_bend/L); 0 drops them"),
-    "kd": Param(float, 0, 1e9, help="spring damper (N s/m)", unit="N s/m"),
-    "drag": Param(float, 0, 1e4, help="air drag per unit mass", unit="1/s or 1/m"),
-    "drag_model": Param(str, choices=DRAG_MODELS, help="quadratic (seed eq. 3) or linear"),
-    "gravity": Param(float, -1e4, 1e4, help="gravity (m/s^2) along -y", unit="m/s^2"),
-    "wind": Param(float, -1e4, 1e4, help="wind speed or x,y,z (m/s)", unit="m/s"),
-    "wind_coeff": Param(float, 0, 1e6, help="wind constant wc (kg/(m^2 s))", unit="kg/(m^2 s)"),
-    "integrator": Param(str, choices=INTEGRATORS, help="time integrator"),
-    "dt": Param(float, 0, 1, lo_open=True, help="substep length (s)", unit="s"),
-    "substeps": Param(int, 1, 100000, help="substeps per frame"),
-    "strain_limit": Param(float, 0, 10, help="Provot's limit on stretch, 0.1 = 10 %; 0 = off"),
-    "strain_iters": Param(int, 0, 1000, help="strain-limiting sweeps per substep"),
-    "tethers": Param(int, 0, 1, help="1: tether each particle to its nearest pin at its rest distance (Kim et al. 2012); a tear cuts them"),
-    "tear_strain": Param(float, 0, 100, help="strain at which a spring breaks; 0 = off"),
-    "tear_max_per_step": Param(int, 1, 100000, help="spring breaks a substep at most"),
-    "tear_capacity": Param(float, 0, 10, help="spare particles for tearing, fraction of n^2"),
-    "tear_model": Param(str, choices=TEAR_MODEL_NAMES, help="; ".join(
-        f"{t.name}: {t.summary}" for t in TEAR_MODELS.values())),
-    "yarn_thickness": Param(float, 0, 1, unit="m",
-                            help="fray: thread thickness T, the warp-weft gap (m); 0 = a quarter of the spacing"),
-    "bind_strain": Param(float, 0, 100, lo_open=True,
-                         help="fray: a crossing's binding releases past this stretch of T"),
-    "yarn_break_strain": Param(float, 0, 100, lo_open=True, help="fray: strain at which a yarn segment breaks"),
-    "fray_radius": Param(int, 0, 8, help="fray: crossings within this many grid steps of a torn spring become yarns"),
-    "fray_ease": Param(float, 0, 1, lo_open=True,
-                       help="fray: sheet springs next to a broken yarn tear at fray_ease x tear_strain"),
-    "draw_yarns": Param(int, 0, 1, help="1: draw the whole cloth as yarns (key Y)"),
-    "tear_force": Param(float, 0, 1e12, unit="N",
-                        help="xpbd: constraint force (N) that breaks a spring; 0 = off"),
-    "cg_tol": Param(float, 0, 1, lo_open=True, help="implicit_euler, bdf2, bridson: relative CG tolerance"),
-    "cg_iters": Param(int, 1, 100000, help="implicit_euler, bdf2, bridson: CG iterations a solve at most"),
-    "xpbd_iters": Param(int, 1, 10000, help="xpbd: constraint sweeps a substep"),
-    "friction": Param(float, 0, 10, help="Coulomb friction against colliders"),
-    "thickness": Param(float, 0, 1, help="collision margin (m)", unit="m"),
-    "self_collision": Param(int, 0, 1, help="1: the cloth collides with itself (particles kept self_thickness apart)"),
-    "self_thickness": Param(float, 0, 1, unit="m",
-                            help="closest two particles not neighbours at rest may come (m); 0 = the grid spacing"),
-    "jitter": Param(float, 0, 100, help="random offset of the cloth at start (m)", unit="m"),
-    "fps": Param(int, 1, 1000, help="frames per simulated second", unit="1/s"),
-}
+# Every --set key, from the Scene fields that declare one (param), in their order
+PARAMS = {f.name: f.metadata["param"] for f in dataclasses.fields(Scene) if "param" in f.metadata}
 
 
 def unit_of(key, scene):

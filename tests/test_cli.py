@@ -116,6 +116,17 @@ def test_list_params_gives_unit_range_value_and_meaning(run_main):
     assert rows["n"][1] == "-" and rows["n"][4] == "128" and "particles" in " ".join(rows["n"])
 
 
+def test_the_parameters_doc_names_every_set_key_and_no_other():
+    # cloth/scene.py declares each key once (its Scene field); docs/parameters.md explains them
+    import re
+    from cloth.scene import PARAMS
+    text = open(os.path.join(ROOT, "docs", "parameters.md")).read()
+    table = text.split("## The `--set` keys", 1)[1].split("\n## ", 1)[0]
+    keys = {k for row in table.splitlines() if row.startswith("| `")
+            for k in re.findall(r"`(\w+)`", row.split("|")[1])}
+    assert keys == set(PARAMS), (keys - set(PARAMS), set(PARAMS) - keys)
+
+
 def test_a_benchmark_that_blows_up_is_one_line_and_exit_1(run_main):
     r = run_main("--bench", "--scene", "hanging", "--set", "dt=0.05", "--set", "substeps=1",
                  "--frames", "10")
