@@ -140,12 +140,72 @@ class SelfCollision:
         """Has a particle moved past the slack since the last rebuild? (a plain store, rare:
         a float atomic max over every particle cost more than the projection)"""
         x = ti.static(self.state.x)
-        slack = self.slack
-        self.moved[None] = 0
+        self.start_moves()
         ti.loop_config(serialize=self.model.loops.light)
         for p in range(self.model.live_particles[None]):
-            if (x[p] - self.x_built[p]).norm_sqr() > slack * slack:
-                self.moved[None] = 1
+            if self.past_slack((x[p] - self.built_at(p)).norm_sqr()):
+                self.note_moved()
+
+    # ---- the phases another layout runs (solvers/lanes.py: its chunks in place of the State)
+    @ti.func
+    def past_slack(self, d2):
+        """A squared move since the last rebuild past the slack (scalars or SIMD lanes)."""
+        return d2 > self.slack * self.slack
+
+    @ti.func
+    def built_at(self, p):
+        """Particle p's position at the last rebuild (the move check's reference)."""
+        return self.x_built[p]
+
+    @ti.func
+    def start_moves(self):
+        """The move check begins: nothing past the slack yet (note_moved says otherwise)."""
+        self.moved[None] = 0
+
+    @ti.func
+    def note_moved(self):
+        self.moved[None] = 1
+
+    @ti.func
+    def building(self):
+        """Particles to index this substep (plan's answer: the live ones, or 0): the layout
+        puts their positions in the State before rebuild()."""
+        return self.build_n[None]
+
+    @ti.func
+    def lists_epoch(self):
+        """Rebuilds ever: a layout that maps slots to its own places redoes it when this moves."""
+        return self.epoch[None]
+
+    @ti.func
+    def slot_of(self, p):
+        """Particle p's slot in the lists, -1 if it has no neighbour listed."""
+        return ti.select(self.n_nbr[p] > 0, self.slot[p], -1)
+
+    @ti.func
+    def listed(self):
+        """The number of slots: particles with a neighbour listed, by index."""
+        return self.n_act[None]
+
+    @ti.func
+    def particle_in(self, a):
+        return self.act[a]
+
+    @ti.func
+    def load(self, a, x):
+        """Slot a's position x and the inverse mass the projection uses (0: held or pinned)."""
+        self.ax[a] = x
+        self.aw[a] = self.hand.inv_mass(self.model.w, self.act[a])
+
+    @ti.func
+    def moves(self, a):
+        """Does slot a's particle move (neither pinned nor held)?"""
+        return self.aw[a] > 0
+
+    @ti.func
+    def move_of(self, a):
+        """Slot a's move out of its overlaps (project's answer)."""
+        return self.dx[a]
 
     @ti.func
     def plan(self):
@@ -362,9 +422,7 @@ class SelfCollision:
         State into their slots (the lanes fill them from their own buffers instead)."""
         ti.loop_config(serialize=self.model.loops.light)
         for a in range(self.n_act[None]):
-            p = self.act[a]
-            self.ax[a] = self.state.x[p]
-            self.aw[a] = self.hand.inv_mass(self.model.w, p)
+            self.load(a, self.state.x[self.act[a]])
 
     @ti.func
     def project(self, serial: ti.template()):
@@ -430,15 +488,15 @@ class SelfCollision:
         ti.loop_config(serialize=m.loops.light)
         for a in range(self.n_act[None]):
             p = self.act[a]
-            if self.aw[a] > 0:              # neither pinned nor held
+            if self.moves(a):
                 st.x[p], st.v[p] = self.moved_by(a, st.x[p], st.v[p], h)
 
     @ti.func
     def moved_by(self, a, x, v, h):
         """The x and v of the particle in slot a after its projection: moved by dx, v by
         dx / h, its speed then capped at SPEED thickness / h."""
-        x1 = x + self.dx[a]
-        v1 = v + self.dx[a] / h
+        x1 = x + self.move_of(a)
+        v1 = v + self.move_of(a) / h
         return x1, v1 * self.cap(v1.norm(), h)
 
     @ti.func

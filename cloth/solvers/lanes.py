@@ -635,8 +635,7 @@ class Lanes:
         back with their speed caps (their ghost copies: the exchange after)."""
         sc, m = self.selfc, self.model
         x = ti.static(self.state.x)
-        slack = sc.slack
-        sc.moved[None] = 0
+        sc.start_moves()
         if ti.static(par):
             ti.loop_config(serialize=False)
         for ib, j in ti.ndrange(self.R, self.n):
@@ -645,17 +644,17 @@ class Lanes:
             for e in ti.static(range(3)):
                 d = self.s[b, e, gi, gj] - self.xb[e, ib, j]
                 d2 += d * d
-            if any_lane(d2 > slack * slack):
-                sc.moved[None] = 1
+            if any_lane(sc.past_slack(d2)):
+                sc.note_moved()
         if ti.static(self.constrained):
             ti.loop_config(serialize=True)
             for p in range(self.P0, m.live_particles[None]):
-                if (self.ex_x[b, p - self.P0] - sc.x_built[p]).norm_sqr() > slack * slack:
-                    sc.moved[None] = 1
+                if sc.past_slack((self.ex_x[b, p - self.P0] - sc.built_at(p)).norm_sqr()):
+                    sc.note_moved()
         sc.plan()
         if ti.static(par):
             ti.loop_config(serialize=False)
-        for ib, j in ti.ndrange(ti.select(sc.build_n[None] > 0, self.R, 0), self.n):
+        for ib, j in ti.ndrange(ti.select(sc.building() > 0, self.R, 0), self.n):
             gi, gj = ib + GHOST, j + GHOST
             for e in ti.static(range(3)):
                 self.xb[e, ib, j] = self.s[b, e, gi, gj]
@@ -666,13 +665,13 @@ class Lanes:
                         x[i * self.n + j][e] = self.s[b, e, gi, gj][l]
         if ti.static(self.constrained):
             ti.loop_config(serialize=True)
-            for p in range(self.P0, sc.build_n[None]):
+            for p in range(self.P0, sc.building()):
                 x[p] = self.ex_x[b, p - self.P0]
         sc.rebuild()
         # which slot each lane holds, for lists new to these lanes (rebuilt just now, or by
         # another solver before a switch of integrator): a vector of slots a chunk (-1: none),
         # the chunks with one, and the extras' slots (the last: slots go by index)
-        fresh = sc.epoch[None] != self.at_epoch[None]
+        fresh = sc.lists_epoch() != self.at_epoch[None]
         if ti.static(par):
             ti.loop_config(serialize=False)
         for ib, j in ti.ndrange(ti.select(fresh, self.R, 0), self.n):
@@ -680,8 +679,7 @@ class Lanes:
             for l in ti.static(range(self.W)):
                 p = self.particle(ib, j, l)
                 if p >= 0:
-                    if sc.n_nbr[p] > 0:
-                        sl[l] = sc.slot[p]
+                    sl[l] = sc.slot_of(p)
             self.lane_slot[ib, j] = sl
         ti.loop_config(serialize=True)
         for _ in range(1):
@@ -692,13 +690,13 @@ class Lanes:
                         self.slot_chunks[k] = c
                         k += 1
                 self.n_slot_chunks[None] = k
-                f = sc.n_act[None]
+                f = sc.listed()
                 while f > 0:                # (`and` would read act[-1])
-                    if sc.act[f - 1] < self.P0:
+                    if sc.particle_in(f - 1) < self.P0:
                         break
                     f -= 1
                 self.first_extra[None] = f
-                self.at_epoch[None] = sc.epoch[None]
+                self.at_epoch[None] = sc.lists_epoch()
         if ti.static(par):
             ti.loop_config(serialize=False)
         for k in range(self.n_slot_chunks[None]):     # the listed positions, out of the lanes
@@ -706,14 +704,13 @@ class Lanes:
             sl = self.lane_slot[ib, j]
             for l in ti.static(range(self.W)):
                 if sl[l] >= 0:
-                    for e in ti.static(range(3)):
-                        sc.ax[sl[l]][e] = self.s[b, e, ib + GHOST, j + GHOST][l]
-        if ti.static(par):
-            ti.loop_config(serialize=False)
-        for a in range(sc.n_act[None]):
-            if a >= self.first_extra[None]:
-                sc.ax[a] = self.ex_x[b, sc.act[a] - self.P0]
-            sc.aw[a] = self.hand.inv_mass(m.w, sc.act[a])
+                    sc.load(sl[l], ti.Vector([self.s[b, e, ib + GHOST, j + GHOST][l]
+                                              for e in ti.static(range(3))], self.real))
+        if ti.static(self.constrained):
+            if ti.static(par):
+                ti.loop_config(serialize=False)
+            for a in range(self.first_extra[None], sc.listed()):
+                sc.load(a, self.ex_x[b, sc.particle_in(a) - self.P0])
         sc.project(ti.static(not par or self.model.loops.heavy))
         h = self.params.dt[None]
         if ti.static(par):
@@ -727,10 +724,11 @@ class Lanes:
             dx = [ti.Vector([0.0] * self.W, self.real) for _ in ti.static(range(3))]
             for l in ti.static(range(self.W)):
                 if sl[l] >= 0:
-                    if sc.aw[sl[l]] > 0:        # neither pinned nor held
+                    if sc.moves(sl[l]):
                         on[l] = 1.0
+                        d = sc.move_of(sl[l])
                         for e in ti.static(range(3)):
-                            dx[e][l] = sc.dx[sl[l]][e]
+                            dx[e][l] = d[e]
             v = [self.s[b, 3 + e, gi, gj] + dx[e] / h for e in ti.static(range(3))]
             sp = ti.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
             cap = ti.select(on > 0, sc.cap(sp, h), 1.0)
@@ -739,9 +737,9 @@ class Lanes:
                 self.s[b, 3 + e, gi, gj] = ti.select(on > 0, v[e] * cap, self.s[b, 3 + e, gi, gj])
         if ti.static(self.constrained):
             ti.loop_config(serialize=True)
-            for a in range(self.first_extra[None], sc.n_act[None]):
-                if sc.aw[a] > 0:
-                    k = sc.act[a] - self.P0
+            for a in range(self.first_extra[None], sc.listed()):
+                if sc.moves(a):
+                    k = sc.particle_in(a) - self.P0
                     self.ex_x[b, k], self.ex_v[b, k] = sc.moved_by(a, self.ex_x[b, k],
                                                                    self.ex_v[b, k], h)
 
