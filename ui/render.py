@@ -251,7 +251,7 @@ def cloth_triangles(cloth):
     """(T, 3) triangle indices and which of them are part of the surface: all, unless the
     tear model drops triangles that lost an edge (tear_model=break)."""
     tri = cloth.tri.to_numpy()[: 3 * cloth.triangle_count].reshape(-1, 3)
-    alive = getattr(cloth.tearing, "triangle_alive", None)
+    alive = cloth.tearing.triangle_alive if cloth.tearing is not None else None
     return tri, np.ones(len(tri), bool) if alive is None else alive
 
 

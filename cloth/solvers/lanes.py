@@ -1336,7 +1336,7 @@ class Lanes:
         md, tm = self.model, self.physics.tears
         eps = self.params.tear_strain[None]
         lim = (1.0 + eps) ** 2
-        tm.n_cand[None] = 0
+        tm.start_candidates()
         self.found[None] = 0
         ti.loop_config(serialize=True)
         for ib, j in ti.ndrange(self.R, n):
@@ -1374,11 +1374,7 @@ class Lanes:
 
     @ti.func
     def add_candidate(self, s, e):
-        tm = self.physics.tears
-        k = tm.n_cand[None]
-        if k < tm.candidate_capacity:
-            tm.cand[k], tm.cand_strain[k] = s, e
-            tm.n_cand[None] = k + 1
+        self.physics.tears.add_candidate(s, e)
         self.found[None] = 1
 
     # ---- after a tear

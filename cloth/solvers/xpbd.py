@@ -138,9 +138,7 @@ class XPBD(OnLanes):
                 e = (x[m.spring_a[s]] - x[m.spring_b[s]]).norm() / L - 1.0
                 over = ti.abs(self.lam[s]) / (h * h) / ti.cast(tear_force, m.real)
                 if over > 1 and not (eps > 0 and e > eps):
-                    k = ti.atomic_add(tm.n_cand[None], 1)
-                    if k < tm.candidate_capacity:
-                        tm.cand[k], tm.cand_strain[k] = s, over
+                    tm.add_candidate(s, over)
         return ti.min(tm.n_cand[None], tm.candidate_capacity)
 
     def substep(self, s, sweeps, tear):

@@ -32,12 +32,17 @@ class Change:
 
 @ti.data_oriented
 class TearModel:
-    """A model keeps numpy mirrors of the springs' topology, which the lanes (Lanes.sync) and
-    the window (Cloth.yarn_segments) read instead of copying the fields: `ends` (S, 2) and
-    `alive` (S,); and counts what it broke in `breaks` (the `torn` stats column; a Change's
-    `breaks` is what a cut returns). `kind` (fraying's yarn marks, or None), `stats()` and
-    `yarn_particles()` have defaults."""
-    kind = None                 # per spring: fraying's YARN marks (the window draws those)
+    """What the lanes, the simulation and the window read of a tear model:
+    - numpy mirrors of the springs' topology, set by reset() and kept by every edit, read
+      instead of copying the fields (Lanes.sync, Cloth.yarn_segments): `ends` (S, 2), `alive`
+      (S,); `kind` (per spring: fraying's YARN marks, or None) and `triangle_alive` (per
+      triangle: drawn, or None for all; breaking and fraying drop some);
+    - `breaks`, the springs broken so far (the `torn` stats column; a Change's `breaks` is
+      what one edit broke), `stats()` and `yarn_particles()`;
+    - the candidate buffer, written only through start_candidates and add_candidate (by
+      find_pass, the lanes' search and XPBD's force test), read by apply(n)."""
+    kind = None
+    triangle_alive = None
 
     def __init__(self, model, state, params, hand, g):
         self.model, self.state, self.params, self.hand = model, state, params, hand
@@ -47,6 +52,7 @@ class TearModel:
         self.n_cand = g.field(ti.i32, ())
         self.breaks = 0             # springs broken so far
         self.on_change = None       # the simulation's notify_model_changed, for edits made by hand
+        self.ends = self.alive = None   # the springs' mirrors: reset() sets them
 
     def read_candidates(self, n, positions=False):
         """The first n candidates' springs and strains, and with `positions` every slot's
@@ -78,7 +84,7 @@ class TearModel:
         substep: Provot's limit could not pull them back, so they are overloaded."""
         m = self.model
         x = ti.static(self.state.x)
-        self.n_cand[None] = 0
+        self.start_candidates()
         eps = self.params.tear_strain[None]
         ti.loop_config(serialize=m.loops.light)
         for s in range(m.live_springs[None]):
@@ -88,11 +94,21 @@ class TearModel:
                 d = x[m.spring_a[s]] - x[m.spring_b[s]]
                 lim = (1.0 + t) * L
                 if t > 0 and d.dot(d) > lim * lim:     # e > t without a root for those that pass
-                    e = d.norm() / L - 1.0
-                    k = ti.atomic_add(self.n_cand[None], 1)
-                    if k < self.candidate_capacity:
-                        self.cand[k], self.cand_strain[k] = s, e
+                    self.add_candidate(s, d.norm() / L - 1.0)
         return self.n_cand[None]
+
+    @ti.func
+    def start_candidates(self):
+        self.n_cand[None] = 0
+
+    @ti.func
+    def add_candidate(self, s, key):
+        """Spring s is a candidate, `key` its badness (strain, or force over its threshold):
+        apply() breaks the worst first. Safe in parallel loops; past the capacity it is
+        counted, not kept (read_candidates reads at most the capacity)."""
+        k = ti.atomic_add(self.n_cand[None], 1)
+        if k < self.candidate_capacity:
+            self.cand[k], self.cand_strain[k] = s, key
 
     @ti.func
     def threshold(self, s, eps):
