@@ -24,11 +24,13 @@ def fail(message):
 
 
 class Mode:
-    """A mode of main.py: the flags that pick it (all given), how the help and the errors name
-    it, the options it takes beyond COMMON, and the ones it must have or must not."""
+    """A mode of main.py: the flags that pick it (all given; the first is its mode flag, the
+    others narrow it: --bench --scene), how the help and the errors name it, the options it
+    takes beyond COMMON, and the ones it must have or must not."""
 
     def __init__(self, name, label, usage, picked_by, takes=(), needs=(), refuses=()):
         self.name, self.label, self.usage, self.picked_by = name, label, usage, set(picked_by)
+        self.flag = picked_by[0] if picked_by else None
         self.takes, self.needs, self.refuses = set(takes), dict(needs), dict(refuses)
 
 
@@ -61,7 +63,7 @@ MODES = (
          "[--record-input FILE]", [], takes=["record_input", "lesson", "compare", "plots",
                                              "app_child"]),
 )
-MODE_FLAGS = {k for m in MODES for k in m.picked_by} - COMMON
+MODE_FLAGS = {m.flag for m in MODES if m.flag}
 # Options a mode takes that do not go together (one rule for the app and --headless)
 APART = ({"compare", "lesson"}, {"replay", "record_input", "export"},
          "--compare and --lesson run in the app or with --headless --out FILE; they do not combine "
@@ -143,7 +145,7 @@ def parse(argv):
 def check_mode(a, given):
     """a.mode: the first mode whose flags are all given. Two modes' flags, an option the mode
     does not take, or one it needs missing or refuses: one line, exit 2."""
-    flags = [flag(k) for k in sorted(MODE_FLAGS & given) if k != "scaling"]
+    flags = [flag(k) for k in sorted(MODE_FLAGS & given)]
     if len(flags) > 1:
         fail(f"{' and '.join(flags)} do not combine: each picks a mode (see --help)")
     mode = next(m for m in MODES if m.picked_by <= given)
