@@ -42,6 +42,11 @@ class Physics:
     the hand, read in kernels. `tears` is the tear model (or None), whose candidate search is
     the last pass."""
 
+    # More forces on a particle beside gravity, drag and wind: ti.funcs f(m, v0, v1, v2) ->
+    # (f0, f1, f2) of its mass and velocity, componentwise (one particle or SIMD lanes), that
+    # both sums below add (docs/architecture.md, "Add a force"). None ships; a test adds one.
+    forces = ()
+
     def __init__(self, model, state, params, hand, g):
         self.model, self.state, self.params, self.hand = model, state, params, hand
         self.real = model.real
@@ -169,6 +174,9 @@ class Physics:
                 n = self.state.normal[p]
                 fp += wind_coefficient(n[0], n[1], n[2], vp[0], vp[1], vp[2], prm.wind[None],
                                        prm.wind_coeff[None]) * n
+        for force in ti.static(self.forces):
+            g0, g1, g2 = force(mp, vp[0], vp[1], vp[2])
+            fp += ti.Vector([g0, g1, g2], self.real)
         return fp
 
     @ti.func
@@ -187,6 +195,9 @@ class Physics:
         if ti.static(wind):
             c = wind_coefficient(n0, n1, n2, v0, v1, v2, prm.wind[None], prm.wind_coeff[None])
             f0, f1, f2 = f0 + c * n0, f1 + c * n1, f2 + c * n2
+        for force in ti.static(self.forces):
+            g0, g1, g2 = force(m, v0, v1, v2)
+            f0, f1, f2 = f0 + g0, f1 + g1, f2 + g2
         return f0, f1, f2
 
     @ti.kernel

@@ -67,8 +67,21 @@ def spring_coefficient(dx, dy, dz, du, dv, dw, k, kd, L, push):
     l2 = ti.max(dx * dx + dy * dy + dz * dz, EPS * EPS)
     inv = ti.rsqrt(l2)              # 1 / |x12|: one instruction, also on SIMD lanes
     length = l2 * inv
-    t = k * (length - L) + kd * (du * dx + dv * dy + dw * dz) * inv     # the pull along u
+    t = hooke_pull(k, length, L) + damper_pull(kd, du * dx + dv * dy + dw * dz, inv)
     return ti.select(push * t > 0.0, 0.0 * t, -t * inv)
+
+
+@ti.func
+def hooke_pull(k, length, L):
+    """A Hooke spring's pull along u (seed eq. 4, its first term): k (|x12| - L)."""
+    return k * (length - L)
+
+
+@ti.func
+def damper_pull(kd, v12_dot_x12, inv):
+    """A spring's damper's pull along u (seed eq. 4, its second term): kd (v12 . u), given
+    v12 . x12 and inv = 1 / |x12|."""
+    return kd * v12_dot_x12 * inv
 
 
 @ti.func

@@ -60,6 +60,29 @@ def test_the_comparison_would_see_a_wrong_spring_force():
     assert run(a, b, 20) > 1e-3
 
 
+@ti.func
+def lift(m, v0, v1, v2):
+    """A force only the test below knows: m (0, 3, -2 v2), an upward push and a damper on z."""
+    return 0.0 * v0, 3.0 * m + 0.0 * v1, -2.0 * m * v2
+
+
+def test_a_force_added_once_runs_on_both_paths():
+    # Physics.forces: one function that the lanes' sum and the step path's sum both add
+    sc = swinging(32)
+    a, b = both(sc)
+    c = Cloth(sc, real=ti.f64)          # the lanes without it
+    for cl in (a, b):
+        assert cl.solver.lanes is None or cl.solver.lanes.physics is cl.physics
+        cl.physics.forces = (lift,)
+    worst = run(a, b, 20)
+    assert worst < 1e-8, worst
+    for _ in range(20):
+        c.step()
+    # it acts, on the lanes as well: a path that left it out would differ by centimetres
+    assert np.abs(a.positions() - c.positions()).max() > 1e-2
+    assert a.positions()[:, 1].mean() > c.positions()[:, 1].mean() + 5e-3
+
+
 def touching(c, sc):
     """(particles on the ground, particles on a sphere) within the contact margin."""
     x = c.positions().astype(np.float64)

@@ -18,7 +18,7 @@ A = M - h dF/dv - h^2 dF/dx symmetric positive definite. Drag and wind are taken
 """
 import taichi as ti
 
-from ..physics import push_only
+from ..physics import damper_pull, hooke_pull, push_only
 from .base import Solver
 
 BLOCK = 256        # particles per partial sum: reductions in a fixed order, so runs are identical
@@ -75,7 +75,8 @@ class ImplicitEuler(Solver):
         included, pushes); a damper in the force but not in the matrix is explicit, and past
         h kd / m = 2 it blows up."""
         m = self.model
-        pull = k * (l - m.spring_L[s]) + kd * (self.state.v[p] - self.state.v[q]).dot(u)
+        rate = (self.state.v[p] - self.state.v[q]).dot(u)     # v12 . u: inv = 1 below
+        pull = hooke_pull(k, l, m.spring_L[s]) + damper_pull(kd, rate, 1.0)
         return 1.0 - push_only(m.spring_family[s], self.physics.features.membrane) * ti.select(pull > 0.0, 1.0, 0.0)
 
     @ti.func
