@@ -1,8 +1,8 @@
 """How long a new user waits: the app's window until the cloth is drawn and until it moves at
-full speed, and a headless recording's whole run, each cold (an empty Taichi cache of its own)
-and warm (the same command again, on that cache):
+full speed, a headless recording's whole run and `--bench --quick`'s, each cold (an empty
+Taichi cache of its own) and warm (the same command again, on that cache):
 
-    python -m bench.startup [--scene tear] [--frames 60] [--only app|headless|tab]
+    python -m bench.startup [--scene tear] [--frames 60] [--only app|headless|bench|tab]
     python -m bench.startup --cse [--scene tear]
 
 --cse times the scene's first frame (as the window builds it; the cloth's own set-up kernels
@@ -15,7 +15,8 @@ frames of each.
 window's frames 20 to 60 (its warm speed). `--only tab` presses Tab in the window once each
 scene has written 60 frames (not at its first frame: its warm speed needs them) and times each
 scene from its Tab to full speed, cold then warm (a second app start that does the same). The app runs under Xvfb (GGUI on lavapipe) at its
-default 1024 x 768; the headless run is `main.py --headless --scene S --frames N --out x.mp4`.
+default 1024 x 768; the headless run is `main.py --headless --scene S --frames N --out x.mp4`,
+the benchmark `main.py --bench --quick` (both whole runs).
 Each cache folder is new and removed afterwards: the user's own cache is not touched.
 """
 import json
@@ -137,11 +138,11 @@ def watch_tab(env, tmp, timeout):
     return out[1:]
 
 
-def time_headless(scene, frames, env, tmp):
+def time_command(args, env, cwd):
+    """The whole run of `python main.py ARGS` in seconds, or why it failed."""
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, MAIN, "--headless", "--scene", scene, "--frames",
-                        str(frames), "--out", os.path.join(tmp, "x.mp4")], env=env, cwd=ROOT,
-                       capture_output=True, text=True)
+    r = subprocess.run([sys.executable, MAIN, *args], env=env, cwd=cwd, capture_output=True,
+                       text=True)
     if r.returncode:
         return f"exit code {r.returncode} ({(r.stderr.strip().splitlines() or ['no message'])[-1]})"
     return time.perf_counter() - t0
@@ -185,8 +186,8 @@ def main(argv=None):
     ap = Parser(prog="python -m bench.startup", description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="tear", help="scene (default tear, the app's first)")
     ap.add_argument("--frames", type=int, default=60, help="frames of the headless run (60)")
-    ap.add_argument("--only", choices=("app", "headless", "tab"),
-                    help="one of the first two, or Tab through the scenes in the window")
+    ap.add_argument("--only", choices=("app", "headless", "bench", "tab"),
+                    help="one of the first three, or Tab through the scenes in the window")
     ap.add_argument("--timeout", type=float, default=900, help="seconds an app start may take")
     ap.add_argument("--cse", action="store_true",
                     help="the first frame's cold compile with Taichi's CSE pass skipped and kept")
@@ -203,7 +204,7 @@ def main(argv=None):
     try:
         if a.cse:
             return time_cse(a.scene, env, tmp)
-        if a.only != "headless":
+        if a.only in (None, "app", "tab"):
             xvfb, display = start_xvfb(70)
             if xvfb is None:
                 print(f"python -m bench.startup: {display}", file=sys.stderr)
@@ -229,15 +230,23 @@ def main(argv=None):
             drawn = f"{got[0]:.1f} s" if got[0] is not None else "never"
             print(f"app {a.scene} {run}: cloth drawn {drawn}, moving at full speed {got[1]:.1f} s "
                   f"(sim {got[2]:.1f} ms a frame)", flush=True)
-        if a.only in (None, "headless"):
-            cache = os.path.join(tmp, "cache-headless")
+        commands = {"headless": (f"headless {a.scene} --frames {a.frames}",
+                                 ["--headless", "--scene", a.scene, "--frames", str(a.frames),
+                                  "--out", os.path.join(tmp, "x.mp4")]),
+                    "bench": ("--bench --quick", ["--bench", "--quick"])}
+        for key, (what, args) in commands.items():
+            if a.only not in (None, key):
+                continue
+            cache = os.path.join(tmp, f"cache-{key}")
             for run in ("cold", "warm"):
-                got = time_headless(a.scene, a.frames, dict(env, TI_OFFLINE_CACHE_FILE_PATH=cache), tmp)
+                # from tmp: --bench writes its plot to ./recordings, not the checkout's
+                os.makedirs(os.path.join(tmp, "recordings"), exist_ok=True)
+                got = time_command(args, dict(env, TI_OFFLINE_CACHE_FILE_PATH=cache), tmp)
                 if isinstance(got, str):
-                    print(f"headless {a.scene} {run}: {got}", flush=True)
+                    print(f"{what} {run}: {got}", flush=True)
                     failed += 1
                     break
-                print(f"headless {a.scene} --frames {a.frames} {run}: whole run {got:.1f} s", flush=True)
+                print(f"{what} {run}: whole run {got:.1f} s", flush=True)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
