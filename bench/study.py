@@ -12,6 +12,7 @@ against a run at twice its step (the change must be under a tenth of the smalles
 reported). For the single spring
 the reference is the closed form x(t) = A cos(w t).
 """
+import contextlib
 import dataclasses
 import json
 import math
@@ -39,14 +40,40 @@ def spring_scene():
                  strain_limit=0.0).validate()
 
 
+_pool = None           # {(scene at a fixed step, precision): Cloth} inside pooled()
+
+
+@contextlib.contextmanager
+def pooled():
+    """Inside it, build() keeps one cloth per scene, precision, integrator and limit and
+    hands it back reset, with the run's step and substeps (live values: no compile), so a
+    sweep of steps compiles its kernels once, not once a step (every Cloth compiles its own).
+    The cloths belong to the Taichi program of the moment: the pool ends with the block."""
+    global _pool
+    outer = _pool
+    _pool = {} if outer is None else outer
+    try:
+        yield
+    finally:
+        _pool = outer
+
+
 def build(sc, real, integrator, k, provot):
     s = dataclasses.replace(sc, integrator=integrator, dt=FRAME / k, substeps=k,
                             strain_limit=sc.strain_limit if provot else 0.0).validate()
+    key = (dataclasses.replace(s, dt=FRAME, substeps=1), real)
+    c = None if _pool is None else _pool.get(key)
+    if c is None:
+        spring = sc.name in ("spring", "damped_spring")
+        c = Cloth(s, topology=chain(2, 1.0, 0.1) if spring else None, real=real)
+        if _pool is not None:
+            _pool[key] = c
+    else:
+        c.reset()
+        c.set_params(s)
     if sc.name in ("spring", "damped_spring"):
-        c = Cloth(s, topology=chain(2, 1.0, 0.1), real=real)
         c.x[1] = (0.0, -1.1, 0.0)
-        return c
-    return Cloth(s, real=real)
+    return c
 
 
 def damped_spring_scene():
@@ -314,7 +341,8 @@ def bench_study(quick=False, json_path=None, plot_path=None, out=sys.stdout):
     """The speed-versus-error study: table on stdout, JSON per the contract, plot as PNG."""
     from . import plot
     t0 = time.perf_counter()
-    res = study(quick=quick, log=lambda s: print(s, file=out, flush=True))
+    with pooled():
+        res = study(quick=quick, log=lambda s: print(s, file=out, flush=True))
     res["machine"] = machine()
     res["machine"]["seconds"] = time.perf_counter() - t0
     for lim in res.get("stability", []):

@@ -138,18 +138,28 @@ def advice(top, scene):
             f"(dt={scene.substeps * scene.dt / need:.3g}) or a lower ks")
 
 
-def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5):
+def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5, pool=None):
     """Is the scene's spring system stable at substep dt? The cloth starts at rest with a small
     seeded random velocity in every particle (exciting every mode) and no gravity, wind,
     tearing or hand, which leaves exactly the question the prediction answers: a stable run
     loses that energy to the dampers and drag, an unstable one grows it (explicit Euler's slow
-    blow-up shows so long before a NaN), or ends non-finite or over-stretched."""
+    blow-up shows so long before a NaN), or ends non-finite or over-stretched. `pool`: a dict
+    that keeps the cloth for the next call on the same scene (reset, at its new step: dt and
+    substeps are live values), so a bisection compiles once; the same run as a new cloth's."""
 
     from .sim import Cloth, Unstable
     k = max(1, round(0.01 / dt))                     # frames of about 10 ms
     sc = dataclasses.replace(scene, dt=dt, substeps=k, strain_limit=0.0, tear_strain=0.0,
                              drags=(), gravity=0.0, wind=(0.0, 0.0, 0.0))
-    c = Cloth(sc, seed=seed)
+    key = (dataclasses.replace(sc, dt=0.0, substeps=0), seed)
+    c = None if pool is None else pool.get(key)
+    if c is None:
+        c = Cloth(sc, seed=seed)
+        if pool is not None:
+            pool[key] = c
+    else:
+        c.reset()
+        c.set_params(sc)
     noise = np.random.default_rng(seed).normal(0.0, 0.01, (c.capacity, 3))
     c.v.from_numpy(np.where(c.top.pinned[:, None] if c.capacity == len(c.top.pinned) else False,
                             0.0, noise).astype(c.model.np_real))
@@ -171,13 +181,14 @@ def measured_limit(scene, integrator, t_end=0.3, rel=0.005, seed=0):
     sc = dataclasses.replace(scene, integrator=integrator)
     guess = max_stable_dt(grid.grid(sc), dataclasses.replace(sc, strain_limit=0.0))
     lo, hi = guess / 3, guess * 2.5        # brackets that do not put the guess on a midpoint
-    while not is_stable(sc, lo, t_end, seed):
+    pool = {}                               # one cloth for every run (is_stable)
+    while not is_stable(sc, lo, t_end, seed, pool=pool):
         lo, hi = lo / 4, lo
-    while is_stable(sc, hi, t_end, seed):
+    while is_stable(sc, hi, t_end, seed, pool=pool):
         lo, hi = hi, hi * 4
     while hi / lo > 1 + rel:
         mid = (lo * hi) ** 0.5
-        if is_stable(sc, mid, t_end, seed):
+        if is_stable(sc, mid, t_end, seed, pool=pool):
             lo = mid
         else:
             hi = mid

@@ -58,6 +58,22 @@ def test_prediction_matches_bisection_on_a_small_cloth():
     assert pred == pytest.approx(meas, rel=0.01)
 
 
+def test_a_pooled_stability_run_is_a_new_cloths_run():
+    # measured_limit hands one cloth to every run of its bisection (is_stable's pool): after a
+    # blow-up at a step past the limit, the next run must be bit for bit a new cloth's
+    import dataclasses
+    sc = dataclasses.replace(scenes.load("hanging"), n=8, pins=(), pinned_edges=("v0",)).validate()
+    h = stability.max_stable_dt(grid.grid(sc), dataclasses.replace(sc, strain_limit=0.0))
+    pool, fresh = {}, {}
+    assert not stability.is_stable(sc, 3 * h, 0.1, pool=pool)
+    assert stability.is_stable(sc, 0.5 * h, 0.1, pool=pool)
+    assert stability.is_stable(sc, 0.5 * h, 0.1, pool=fresh)
+    (a,), (b,) = pool.values(), fresh.values()
+    assert a.frame == b.frame > 0
+    assert np.array_equal(a.positions(), b.positions())
+    assert np.array_equal(a.velocities(), b.velocities())
+
+
 def test_explicit_euler_limit_is_damping_over_omega_squared():
     k, m, kd = 100.0, 1.0, 2.0
     c = spring(k, m, 0.01, integrator="explicit_euler", kd=kd)

@@ -34,3 +34,21 @@ def test_the_damped_springs_closed_form_gives_each_scheme_its_order():
     got = study.damped_orders(lambda s: None, names=("symplectic_euler", "bdf2"))
     assert got["symplectic_euler"]["order"] == pytest.approx(1.0, abs=0.1)
     assert got["bdf2"]["order"] == pytest.approx(2.0, abs=0.1)
+
+
+@pytest.mark.parametrize("integrator", ["explicit_euler", "bdf2"])
+def test_a_pooled_cloth_reruns_as_a_new_one(integrator):
+    # the study hands one cloth back for every step of a sweep (study.pooled): reset, at the
+    # new step, after a blow-up (explicit Euler at 1 substep) or a solver's history (BDF2),
+    # it must run bit for bit as a cloth built for that step
+    import numpy as np
+    sc = study.hanging(6)
+    with study.pooled():
+        first = study.run(sc, integrator, 1, True, timed=False)
+        again = study.run(sc, integrator, 64, True, timed=False)
+        assert len(study._pool) == 1
+    fresh = study.run(sc, integrator, 64, True, timed=False)
+    assert (integrator == "explicit_euler") == (first is None)     # it blew up, or ran
+    for t in study.TIMES:
+        assert np.array_equal(again["snaps"][t], fresh["snaps"][t])
+    assert again["kinetic_energy"] == fresh["kinetic_energy"]
