@@ -5,6 +5,7 @@ import io
 import json
 import os
 import sys
+import textwrap
 import time
 
 import taichi as ti
@@ -76,6 +77,7 @@ def init(arch="auto", log=sys.stderr, **kw):
             name = ti.lang.impl.current_cfg().arch.name
             print(f"taichi: arch={name}", file=log)
             _watch_compiles()
+            _quick_source_lines()
             return name
         except Exception:   # noqa: BLE001 - taichi raises several kinds when a device is missing
             continue
@@ -92,6 +94,27 @@ def cache_folder():
 PREFIX = "tearcloth:"           # every progress line starts so (README, docs/performance.md: start-up)
 SLOW = 0.5                      # a first launch this long (s) gets a progress line of its own
 _compile = {"seconds": 0.0, "kernels": 0, "active": []}
+
+
+class QuickWrapper(textwrap.TextWrapper):
+    """TextWrapper.wrap for a line that needs no wrapping: [the line without its trailing
+    spaces] ([] if only spaces), as TextWrapper gives it; anything else goes to TextWrapper.
+    Taichi's AST builder writes every node's source line and caret marks, wrapped to 80
+    columns, as that node's debug text before it builds the node (ASTTransformerContext.
+    get_pos_info, two wraps a line): a fifth of a cloth's build on a warm cache went to
+    textwrap (cProfile, the rip scene at 64 x 64). The text is the same, and it is not part
+    of a kernel's cache key, so the cache still hits (tests/test_startup.py)."""
+
+    def wrap(self, text):
+        if len(text) <= self.width and text.isascii() and text.isprintable():
+            text = text.rstrip(" ")
+            return [text] if text else []
+        return super().wrap(text)
+
+
+def _quick_source_lines():
+    from taichi.lang.ast import ast_transformer_utils
+    ast_transformer_utils.TextWrapper = QuickWrapper
 
 
 def _watch_compiles():

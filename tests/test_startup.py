@@ -87,3 +87,57 @@ def test_the_startup_bench_refuses_an_unknown_scene_in_one_line():
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "unknown scene 'nope'" in bad.stderr
     assert bad.stderr.count("\n") == 1, bad.stderr
+
+
+def test_the_quick_wrapper_gives_taichis_debug_text_unchanged():
+    # runtime.QuickWrapper stands in for TextWrapper in Taichi's AST builder: for every line of
+    # this project's source, and caret lines under it as the builder makes them, the same lines
+    import random
+    import textwrap
+
+    from cloth.runtime import QuickWrapper
+    quick, slow = QuickWrapper(width=80), textwrap.TextWrapper(width=80)
+    lines = []
+    for path in glob.glob(os.path.join(ROOT, "**", "*.py"), recursive=True):
+        lines += open(path, encoding="utf-8").read().split("\n")
+    rnd = random.Random(0)
+    hints = []
+    for line in lines:
+        a = rnd.randrange(len(line) + 1)
+        b = rnd.randrange(a, len(line) + 1)
+        hints.append((" " * a + "^" * (b - a)).ljust(len(line)))
+    odd = ["", "   ", "x" * 80, "x" * 80 + "  ", "x" * 81, "\tx = 1", "a\x0cb", "é = 1", "x " * 41]
+    cases = lines + hints + odd
+    assert len(lines) > 10000
+    assert [quick.wrap(c) for c in cases] == [slow.wrap(c) for c in cases]
+
+
+KEY_CHILD = """
+import sys, textwrap
+import cloth
+from cloth.runtime import init, QuickWrapper
+init("cpu")
+from taichi.lang.ast import ast_transformer_utils as u
+assert u.TextWrapper is QuickWrapper
+if sys.argv[1] == "off":
+    u.TextWrapper = textwrap.TextWrapper
+import scenes
+from cloth import Cloth
+Cloth(scenes.load("hanging").with_overrides(["n=6"])).step()
+"""
+
+
+def test_the_quick_wrapper_leaves_the_cache_keys_alone(tmp_path):
+    # init installs the quick wrapper (the child asserts it), and a start with it finds every
+    # kernel a start with Taichi's own TextWrapper filed (it writes no new file): Taichi does
+    # not hash the debug text (a planted change of the text left the keys as they were), so
+    # a cache from before the wrapper still serves
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(tmp_path / "cache"), PYTHONPATH=ROOT)
+    found = []
+    for mode in ("off", "on"):
+        r = subprocess.run([sys.executable, "-c", KEY_CHILD, mode], env=env, cwd=ROOT,
+                           capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+        found.append(cached_kernels(tmp_path / "cache"))
+    assert len(found[0]) > 10
+    assert found[1] == found[0]
