@@ -1,6 +1,7 @@
 """How long a new user waits: the app's window until the cloth is drawn and until it moves at
-full speed, a headless recording's whole run and `--bench --quick`'s, each cold (an empty
-Taichi cache of its own) and warm (the same command again, on that cache):
+full speed, a headless recording's whole run and (`--only bench`, about 9 minutes) `--bench
+--quick`'s, each cold (an empty Taichi cache of its own) and warm (the same command again, on
+that cache):
 
     python -m bench.startup [--scene tear] [--frames 60] [--only app|headless|bench|tab]
     python -m bench.startup --cse [--scene tear]
@@ -235,12 +236,11 @@ def main(argv=None):
                                   "--out", os.path.join(tmp, "x.mp4")]),
                     "bench": ("--bench --quick", ["--bench", "--quick"])}
         for key, (what, args) in commands.items():
-            if a.only not in (None, key):
+            if a.only != key and (a.only or key == "bench"):    # bench: only when asked
                 continue
             cache = os.path.join(tmp, f"cache-{key}")
             for run in ("cold", "warm"):
                 # from tmp: --bench writes its plot to ./recordings, not the checkout's
-                os.makedirs(os.path.join(tmp, "recordings"), exist_ok=True)
                 got = time_command(args, dict(env, TI_OFFLINE_CACHE_FILE_PATH=cache), tmp)
                 if isinstance(got, str):
                     print(f"{what} {run}: {got}", flush=True)

@@ -26,6 +26,7 @@ import taichi as ti
 from cloth import Cloth, Scene, Unstable, grid, stability
 from cloth.grid import chain
 from cloth.scene import INTEGRATORS
+from cloth.sim import reuse
 
 from .common import machine
 
@@ -46,9 +47,8 @@ _pool = None           # {(scene at a fixed step, precision): Cloth} inside pool
 @contextlib.contextmanager
 def pooled():
     """Inside it, build() keeps one cloth per scene, precision, integrator and limit and
-    hands it back reset, with the run's step and substeps (live values: no compile), so a
-    sweep of steps compiles its kernels once, not once a step (every Cloth compiles its own).
-    The cloths belong to the Taichi program of the moment: the pool ends with the block."""
+    hands it back reset at the run's step (cloth.sim.reuse), so a sweep of steps compiles its
+    kernels once, not once a step. The pool ends with the block (its Taichi program's)."""
     global _pool
     outer = _pool
     _pool = {} if outer is None else outer
@@ -61,17 +61,10 @@ def pooled():
 def build(sc, real, integrator, k, provot):
     s = dataclasses.replace(sc, integrator=integrator, dt=FRAME / k, substeps=k,
                             strain_limit=sc.strain_limit if provot else 0.0).validate()
-    key = (dataclasses.replace(s, dt=FRAME, substeps=1), real)
-    c = None if _pool is None else _pool.get(key)
-    if c is None:
-        spring = sc.name in ("spring", "damped_spring")
-        c = Cloth(s, topology=chain(2, 1.0, 0.1) if spring else None, real=real)
-        if _pool is not None:
-            _pool[key] = c
-    else:
-        c.reset()
-        c.set_params(s)
-    if sc.name in ("spring", "damped_spring"):
+    spring = sc.name in ("spring", "damped_spring")
+    c = reuse(_pool, s, lambda: Cloth(s, topology=chain(2, 1.0, 0.1) if spring else None,
+                                      real=real), real)
+    if spring:
         c.x[1] = (0.0, -1.1, 0.0)
     return c
 

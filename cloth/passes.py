@@ -44,7 +44,9 @@ class Physics:
 
     # More forces on a particle beside gravity, drag and wind: ti.funcs f(m, v0, v1, v2) ->
     # (f0, f1, f2) of its mass and velocity, componentwise (one particle or SIMD lanes), that
-    # both sums below add (docs/architecture.md, "Add a force"). None ships; a test adds one.
+    # both sums below add (docs/architecture.md, "Add a force"). Read as kernels compile (set
+    # it before a cloth's first step); the implicit solvers take them explicitly (no Jacobian).
+    # None ships; a test adds one.
     forces = ()
 
     def __init__(self, model, state, params, hand, g):
@@ -159,10 +161,10 @@ class Physics:
 
     @ti.func
     def external_force(self, p, vp):
-        """Gravity, drag and wind on p (seed eq. 3), as a vector. (add_external is the same sum
-        by components, for the lanes; this form keeps the step-by-step path's bits: LLVM's
-        fast-math reassociation orders the components' sums otherwise, 3e-11 relative in
-        float64 on `flag` over 24 frames.)"""
+        """Gravity, drag, wind (seed eq. 3) and `forces` on p, as a vector. (add_external is
+        the same sum by components, for the lanes; this form keeps the step-by-step path's
+        bits: LLVM's fast-math reassociation orders the components' sums otherwise, 3e-11
+        relative in float64 on `flag` over 24 frames.)"""
         mp = self.model.m[p]
         prm = self.params
         fp = mp * prm.gravity[None]
@@ -181,9 +183,10 @@ class Physics:
 
     @ti.func
     def add_external(self, start: ti.template(), m, v0, v1, v2, n0, n1, n2, wind: ti.template()):
-        """Gravity, drag and, where `wind`, wind on the area-weighted normal n (seed eq. 3) on a
-        particle of mass m and velocity v, plus the force components `start` (or None), by
-        components: SIMD lanes or one particle (solvers/lanes.py's chunks and extras)."""
+        """Gravity, drag, where `wind` wind on the area-weighted normal n (seed eq. 3), and
+        `forces` on a particle of mass m and velocity v, plus the force components `start`
+        (or None), by components: SIMD lanes or one particle (solvers/lanes.py's chunks and
+        extras)."""
         prm = self.params
         g = prm.gravity[None]
         f0, f1, f2 = m * g[0], m * g[1], m * g[2]

@@ -74,13 +74,13 @@ def init(arch="auto", log=sys.stderr, **kw):
                 # LLVM does the same forwarding after it, so frame times do not change
                 ti.init(arch=a, enable_fallback=False, log_level=ti.WARN,
                         **{"cfg_optimization": False, **kw})
-            name = ti.lang.impl.current_cfg().arch.name
-            print(f"taichi: arch={name}", file=log)
-            _watch_compiles()
-            _quick_source_lines()
-            return name
         except Exception:   # noqa: BLE001 - taichi raises several kinds when a device is missing
             continue
+        name = ti.lang.impl.current_cfg().arch.name
+        print(f"taichi: arch={name}", file=log)
+        _watch_compiles()
+        _quick_source_lines()
+        return name
     raise BackendUnavailable(f"--arch {arch}: that backend is not available on this machine")
 
 
@@ -106,7 +106,8 @@ class QuickWrapper(textwrap.TextWrapper):
     of a kernel's cache key, so the cache still hits (tests/test_startup.py)."""
 
     def wrap(self, text):
-        if len(text) <= self.width and text.isascii() and text.isprintable():
+        if (len(text) <= self.width and text.isascii() and text.isprintable()
+                and self.drop_whitespace and not (self.initial_indent or self.fix_sentence_endings)):
             text = text.rstrip(" ")
             return [text] if text else []
         return super().wrap(text)

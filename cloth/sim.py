@@ -11,6 +11,7 @@ put together from a scene, and one step.
 A substep is the pass list of cloth/passes.py; `Cloth` is the narrow API the window, the
 recorder, the benchmarks and the tests use: step, grab/drag_to/release, pick, stats, views.
 """
+import dataclasses
 import sys
 
 import numpy as np
@@ -30,6 +31,23 @@ from .tearing.fray import YARN
 from .views import Views
 
 NO_PARTICLE = -1
+
+
+def reuse(pool, scene, build, *key):
+    """A cloth for `scene` out of `pool` (a dict, or None: a new one): build() makes it the
+    first time for a configuration (the scene but its dt and substeps, and `key`); later it is
+    handed back reset to its start at this scene's step, which are live values, so nothing
+    compiles again (every Cloth compiles its own kernels). A pool serves one Taichi program."""
+    if pool is None:
+        return build()
+    k = (dataclasses.replace(scene, dt=0.0, substeps=0), *key)
+    c = pool.get(k)
+    if c is None:
+        c = pool[k] = build()
+    else:
+        c.scene = scene
+        c.reset()
+    return c
 
 
 class Unstable(RuntimeError):

@@ -147,19 +147,11 @@ def is_stable(scene, dt, t_end, seed=0, strain_cap=0.5, pool=None):
     that keeps the cloth for the next call on the same scene (reset, at its new step: dt and
     substeps are live values), so a bisection compiles once; the same run as a new cloth's."""
 
-    from .sim import Cloth, Unstable
+    from .sim import Cloth, Unstable, reuse
     k = max(1, round(0.01 / dt))                     # frames of about 10 ms
     sc = dataclasses.replace(scene, dt=dt, substeps=k, strain_limit=0.0, tear_strain=0.0,
                              drags=(), gravity=0.0, wind=(0.0, 0.0, 0.0))
-    key = (dataclasses.replace(sc, dt=0.0, substeps=0), seed)
-    c = None if pool is None else pool.get(key)
-    if c is None:
-        c = Cloth(sc, seed=seed)
-        if pool is not None:
-            pool[key] = c
-    else:
-        c.reset()
-        c.set_params(sc)
+    c = reuse(pool, sc, lambda: Cloth(sc, seed=seed), seed)
     noise = np.random.default_rng(seed).normal(0.0, 0.01, (c.capacity, 3))
     c.v.from_numpy(np.where(c.top.pinned[:, None] if c.capacity == len(c.top.pinned) else False,
                             0.0, noise).astype(c.model.np_real))

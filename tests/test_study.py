@@ -36,11 +36,12 @@ def test_the_damped_springs_closed_form_gives_each_scheme_its_order():
     assert got["bdf2"]["order"] == pytest.approx(2.0, abs=0.1)
 
 
-@pytest.mark.parametrize("integrator", ["explicit_euler", "bdf2"])
+@pytest.mark.parametrize("integrator", ["explicit_euler", "bdf2", "bridson", "xpbd"])
 def test_a_pooled_cloth_reruns_as_a_new_one(integrator):
     # the study hands one cloth back for every step of a sweep (study.pooled): reset, at the
-    # new step, after a blow-up (explicit Euler at 1 substep) or a solver's history (BDF2),
-    # it must run bit for bit as a cloth built for that step
+    # new step, after a blow-up (explicit Euler at 1 substep) or a solver's history (BDF2's
+    # last step, Bridson's start for CG, XPBD's multipliers), it must run bit for bit as a
+    # cloth built for that step
     import numpy as np
     sc = study.hanging(6)
     with study.pooled():
@@ -48,7 +49,21 @@ def test_a_pooled_cloth_reruns_as_a_new_one(integrator):
         again = study.run(sc, integrator, 64, True, timed=False)
         assert len(study._pool) == 1
     fresh = study.run(sc, integrator, 64, True, timed=False)
-    assert (integrator == "explicit_euler") == (first is None)     # it blew up, or ran
+    if integrator in ("explicit_euler", "bdf2"):     # the first blew up, the other ran
+        assert (integrator == "explicit_euler") == (first is None)
     for t in study.TIMES:
         assert np.array_equal(again["snaps"][t], fresh["snaps"][t])
     assert again["kinetic_energy"] == fresh["kinetic_energy"]
+
+
+def test_a_pooled_spring_starts_stretched_again():
+    # the one-spring case is a chain with its end pulled to 1.1 m after each build or reset
+    import numpy as np
+    sc = study.spring_scene()
+    with study.pooled():
+        study.run(sc, "symplectic_euler", 4, False, timed=False)
+        again = study.run(sc, "symplectic_euler", 16, False, timed=False)
+    fresh = study.run(sc, "symplectic_euler", 16, False, timed=False)
+    for t in study.TIMES:
+        assert np.array_equal(again["snaps"][t], fresh["snaps"][t])
+        assert np.abs(again["snaps"][t] - study.exact_spring(t)).max() < 0.01
