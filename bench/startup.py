@@ -235,9 +235,10 @@ def main(argv=None):
                                  ["--headless", "--scene", a.scene, "--frames", str(a.frames),
                                   "--out", os.path.join(tmp, "x.mp4")]),
                     "bench": ("--bench --quick", ["--bench", "--quick"])}
-        for key, (what, args) in commands.items():
-            if a.only != key and (a.only or key == "bench"):    # bench: only when asked
+        for key in [a.only] if a.only else ["headless"]:      # bench: only when asked
+            if key not in commands:
                 continue
+            what, args = commands[key]
             cache = os.path.join(tmp, f"cache-{key}")
             for run in ("cold", "warm"):
                 # from tmp: --bench writes its plot to ./recordings, not the checkout's

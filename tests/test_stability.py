@@ -1,4 +1,5 @@
 """The predicted stability limit against measured blow-ups."""
+import dataclasses
 import math
 
 import numpy as np
@@ -48,9 +49,12 @@ def test_shipped_scenes_run_inside_their_predicted_limit(name):
     assert sc.dt < stability.max_stable_dt(grid.grid(sc), sc)
 
 
+def hanging_by_an_edge(n=8):
+    return dataclasses.replace(scenes.load("hanging"), n=n, pins=(), pinned_edges=("v0",)).validate()
+
+
 def test_prediction_matches_bisection_on_a_small_cloth():
-    import dataclasses
-    sc = dataclasses.replace(scenes.load("hanging"), n=8, pins=(), pinned_edges=("v0",)).validate()
+    sc = hanging_by_an_edge()
     s0 = dataclasses.replace(sc, strain_limit=0.0)
     pred = stability.max_stable_dt(grid.grid(s0), s0)
     meas = stability.measured_limit(sc, "symplectic_euler", t_end=0.15)
@@ -61,8 +65,7 @@ def test_prediction_matches_bisection_on_a_small_cloth():
 def test_a_pooled_stability_run_is_a_new_cloths_run():
     # measured_limit hands one cloth to every run of its bisection (is_stable's pool): after a
     # blow-up at a step past the limit, the next run must be bit for bit a new cloth's
-    import dataclasses
-    sc = dataclasses.replace(scenes.load("hanging"), n=8, pins=(), pinned_edges=("v0",)).validate()
+    sc = hanging_by_an_edge()
     h = stability.max_stable_dt(grid.grid(sc), dataclasses.replace(sc, strain_limit=0.0))
     pool, fresh = {}, {}
     assert not stability.is_stable(sc, 3 * h, 0.1, pool=pool)
